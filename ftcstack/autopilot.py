@@ -4,6 +4,7 @@ ActuatorCommand. The task table below is the one place that shows the order and 
 Per tick (the IMU rate, e.g. 250 Hz)::
 
     frame --> estimator ------------------------------> StateEstimate
+              fdd         (last tick's commands)         -> FaultReport
               commander   (every 'commander' period) -> TrajectorySetpoint | None
               position    (every 'position' period)  -> AttitudeSetpoint
               attitude                               -> RateSetpoint
@@ -29,9 +30,10 @@ from ftcstack.commander import Commander
 from ftcstack.config import AirframeConfig
 from ftcstack.control import AttitudeController, PositionController, RateController
 from ftcstack.estimation import AttitudePositionEkf
+from ftcstack.fdd.stage import FaultDetection
 from ftcstack.params import ParamStore
 from ftcstack.topics import (ActuatorCommand, ActuatorSetpoint, AllocatorStatus, AttitudeSetpoint,
-                             RateSetpoint, SensorFrame, StateEstimate, TaskTiming,
+                             FaultReport, RateSetpoint, SensorFrame, StateEstimate, TaskTiming,
                              TrajectorySetpoint, VehicleStatus, VirtualCommand)
 
 
@@ -60,6 +62,7 @@ class MultirotorAutopilot:
     #: (name, rate_hz or None = every tick, budget_us): the task table, in execution order
     TASK_TABLE: tuple[tuple[str, float | None, float], ...] = (
         ("estimator", None, 60.0),
+        ("fdd", None, 50.0),
         ("commander", 50.0, 40.0),
         ("position", 50.0, 30.0),
         ("attitude", None, 15.0),
@@ -88,10 +91,13 @@ class MultirotorAutopilot:
         self.motor_output = MultirotorMotorOutput.from_airframe(airframe)
         self.hover_thrust_n = airframe.mass_kg * 9.80665
         self.commander = Commander(self.params, self.hover_thrust_n)
-        #: per-actuator effectiveness and reliability weights fed to the mixer (FDD/health
-        #: issues set these; healthy defaults now)
+        #: per-actuator effectiveness and reliability weights fed to the mixer: the FDD stage
+        #: writes its accepted effectiveness estimates here each tick, the reliability stage
+        #: its weights
         self.effectiveness = np.ones(self.n_actuators)
         self.weights = np.ones(self.n_actuators)
+        self.fdd = FaultDetection.from_airframe(airframe, self.params, self.allocator)
+        self.fault_report: FaultReport | None = None
         self.keep_samples = keep_samples
 
         self.frame: SensorFrame | None = None
@@ -114,6 +120,7 @@ class MultirotorAutopilot:
 
         runners = {
             "estimator": self._run_estimator,
+            "fdd": self._run_fdd,
             "commander": self._run_commander,
             "position": self._run_position,
             "attitude": self._run_attitude,
@@ -161,6 +168,16 @@ class MultirotorAutopilot:
     def _run_estimator(self, now_us: int) -> None:
         assert self.frame is not None
         self.estimate = self.estimator.step(now_us, self.frame)
+
+    def _run_fdd(self, now_us: int) -> None:
+        """FDD on what the stack knows: this frame, the estimate, and last tick's commands."""
+        assert self.frame is not None
+        in_air = self._flying and not self.commander.ground_contact
+        report = self.fdd.step(now_us, self.frame, self.estimate, self.estimator,
+                               self.actuator_sp, self.command, self.virtual_cmd,
+                               self.allocator_status, in_air)
+        self.fault_report = report
+        np.copyto(self.effectiveness, report.effectiveness_accepted)
 
     def _run_commander(self, now_us: int) -> None:
         est = self.estimate
@@ -283,4 +300,4 @@ class MultirotorAutopilot:
 
     def drain_events(self) -> list[str]:
         events, self.commander.events = self.commander.events, []
-        return events
+        return self.fdd.drain_events() + events

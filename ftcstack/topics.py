@@ -237,6 +237,63 @@ class AllocatorStatus:
     iterations: int = 0
 
 
+@dataclass(frozen=True, slots=True)
+class FaultReport:
+    """Fault detection and diagnosis output, one per tick (``ftcstack.fdd``).
+
+    Actuator indices are 0-based (motor number - 1). Sensor names are ``"gyro"``, ``"accel"``,
+    ``"gps"``, ``"baro"``, ``"mag"``, ``"esc_telemetry"`` (one instance each for now).
+
+    * ``residual_stat``: normalised residual statistic of the no-fault filter (NIS / dof,
+      ~1 when healthy); ``actuator_stats`` the same per single-actuator hypothesis filter.
+    * ``effectiveness``: online estimate in [0, 1] (1 = healthy, 0 = dead) with 1-sigma
+      ``effectiveness_std``; ``effectiveness_accepted`` what the mixer uses: an estimate enters
+      only once it has settled (REFERENCE §004 reconfiguration condition), 1 elsewhere.
+    * ``esc_fault``: direct ESC-telemetry evidence per actuator (commanded vs measured speed or
+      current), all False when ESC telemetry is off.
+    * ``saturation_depth`` a(t) = |commanded| / |attainable along the same direction| and its
+      moving-window effective depth ``saturation_depth_eff`` a_eff (REFERENCE §000);
+      ``cutback_gain`` K_eff = 1 / a_eff when a_eff > 1 else 1; ``min_time_s`` the
+      minimum-time indicator T_min (NaN = not computed).
+    """
+
+    timestamp_us: int
+    detected: bool                       # any fault flagged (debounced)
+    actuator_group_fault: bool           # the actuator-group filter fires
+    sensor_group_fault: bool             # the sensor-group filter fires
+    isolated_actuators: tuple[int, ...]  # actuators isolated as faulty
+    isolated_sensors: tuple[str, ...]    # sensors isolated as faulty
+    residual_stat: float
+    actuator_stats: np.ndarray           # (n_a,)
+    effectiveness: np.ndarray            # (n_a,)
+    effectiveness_std: np.ndarray        # (n_a,)
+    effectiveness_accepted: np.ndarray   # (n_a,)
+    esc_fault: np.ndarray                # (n_a,) bool
+    saturation_depth: float
+    saturation_depth_eff: float
+    cutback_gain: float
+    min_time_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class ReliabilityReport:
+    """Actuator and system reliability (REFERENCE §003, ``ftcstack.health.reliability``).
+
+    lambda_i(t) = lambda0_i (1 + beta_i mean(u_i^2)) (1/s, u normalised to the actuator's
+    maximum), R_i(t) = exp(-integral lambda_i), ``system_reliability`` R_g from the airframe's
+    reliability block diagram; ``horizon_reliability`` R_g extrapolated to ``horizon_s`` with the
+    present rates; ``weights`` the mixer weights W_u in use.
+    """
+
+    timestamp_us: int
+    failure_rate_per_s: np.ndarray       # (n_a,) lambda_i(t)
+    reliability: np.ndarray              # (n_a,) R_i(t)
+    system_reliability: float            # R_g(t)
+    horizon_s: float
+    horizon_reliability: float           # R_g(horizon_s)
+    weights: np.ndarray                  # (n_a,) W_u diagonal
+
+
 class LandedState(IntEnum):
     """MAVLink MAV_LANDED_STATE."""
 

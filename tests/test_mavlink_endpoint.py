@@ -13,6 +13,7 @@ import math
 import shutil
 import struct
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -835,9 +836,10 @@ def test_tlog_is_readable_by_pymavlink_and_mavlogdump(tmp_path: Path) -> None:
     esc = [m.index for m in ours if m.get_type() == "ESC_STATUS"]
     assert esc and esc.count(0) == esc.count(4) == len(esc) // 2      # one record per frame
     assert types["UNKNOWN_291"] == len(esc)           # plain pymavlink: counted, not decoded
-    exe = shutil.which("mavlogdump.py")
-    if exe is None:
-        pytest.skip("mavlogdump.py not on PATH")
+    # pymavlink installs mavlogdump.py beside the interpreter (the venv's bin/) or on PATH
+    beside = Path(sys.executable).parent / "mavlogdump.py"
+    exe = str(beside) if beside.exists() else shutil.which("mavlogdump.py")
+    assert exe is not None, "mavlogdump.py (pymavlink's script) not found"
     out = subprocess.run([exe, str(tlog)], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr[-500:]
     lines = [ln for ln in out.stdout.splitlines() if ln.strip()]

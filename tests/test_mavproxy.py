@@ -28,7 +28,7 @@ import yaml
 
 from ftcstack.params import PARAMS
 
-pytest.importorskip("MAVProxy")
+import MAVProxy  # noqa: E402,F401  (installed by the test extra: a missing client fails, never skips)
 
 pytestmark = pytest.mark.interop
 

@@ -21,7 +21,7 @@ import yaml
 from ftcstack.params import PARAMS
 from conftest import wait_for
 
-mavsdk = pytest.importorskip("mavsdk")
+import mavsdk  # noqa: E402  (installed by the test extra: a missing client fails, never skips)
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.plugins.action import Action, ActionError  # noqa: E402
 from mavsdk.plugins.mission import Mission, MissionError, MissionPlan  # noqa: E402

@@ -15,7 +15,7 @@ import time
 
 import pytest
 
-pytest.importorskip("mavsdk_grpc")
+import mavsdk_grpc  # noqa: E402,F401  (installed by the test extra)
 from mavsdk_grpc import System  # noqa: E402
 
 pytestmark = [pytest.mark.interop,
