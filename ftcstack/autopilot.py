@@ -10,6 +10,8 @@ Per tick (the IMU rate, e.g. 250 Hz)::
               attitude                               -> RateSetpoint
               rate                                   -> VirtualCommand [Mx, My, Mz, T]
               allocation  (bounds from the battery)  -> ActuatorSetpoint (rotor thrust, N)
+              reliability (50 Hz; loads)             -> ReliabilityReport, mixer weights
+              reliability_opt (0.2 Hz, CA_REL_MODE 2) -> planned loads -> weights
               output      (thrust -> ESC duty)       -> ActuatorCommand
 
 Each task is timed with ``perf_counter_ns`` (wall time, for the bench; it never changes the
@@ -26,14 +28,18 @@ from typing import Callable
 import numpy as np
 
 from ftcstack.allocation import ControlAllocator, MultirotorMotorOutput
+from ftcstack.allocation.attainable import AttainableSetAnalyzer, AttainableSetMonitor
 from ftcstack.commander import Commander
 from ftcstack.config import AirframeConfig
 from ftcstack.control import AttitudeController, PositionController, RateController
 from ftcstack.estimation import AttitudePositionEkf
 from ftcstack.fdd.stage import FaultDetection
+from ftcstack.health.reliability import ReliabilityMonitor
 from ftcstack.params import ParamStore
-from ftcstack.topics import (ActuatorCommand, ActuatorSetpoint, AllocatorStatus, AttitudeSetpoint,
-                             FaultReport, RateSetpoint, SensorFrame, StateEstimate, TaskTiming,
+from ftcstack.topics import (ActuatorCommand, ActuatorSetpoint, AllocatorStatus, AttainableSet,
+                             AttitudeSetpoint,
+                             FaultReport, RateSetpoint, ReliabilityReport, SensorFrame,
+                             StateEstimate, TaskTiming,
                              TrajectorySetpoint, VehicleStatus, VirtualCommand)
 
 
@@ -68,6 +74,8 @@ class MultirotorAutopilot:
         ("attitude", None, 15.0),
         ("rate", None, 15.0),
         ("allocation", None, 40.0),
+        ("reliability", 50.0, 40.0),
+        ("reliability_opt", 0.2, 10000.0),
         ("output", None, 10.0),
     )
 
@@ -98,6 +106,16 @@ class MultirotorAutopilot:
         self.weights = np.ones(self.n_actuators)
         self.fdd = FaultDetection.from_airframe(airframe, self.params, self.allocator)
         self.fault_report: FaultReport | None = None
+        #: the post-fault attainable set (small LPs, recomputed only when the effectiveness in
+        #: use changes): yaw given up, thrust/tilt limits, the commander's reaction
+        p = self.params
+        self.attainable = AttainableSetMonitor(
+            AttainableSetAnalyzer.from_airframe(airframe, margin_min_frac=p["CA_MARGIN_MIN"],
+                                                rp_tol_frac=p["CA_RP_TOL"], tw_min=p["CA_TW_MIN"]),
+            de_threshold=p["CA_ATT_DE"])
+        self.attainable_set: AttainableSet = self.attainable.current
+        self._thrust_max_nominal_n = self.position.thrust_max_n
+        self._tilt_max_nominal_rad = self.position.max_tilt_rad
         self.keep_samples = keep_samples
 
         self.frame: SensorFrame | None = None
@@ -126,6 +144,8 @@ class MultirotorAutopilot:
             "attitude": self._run_attitude,
             "rate": self._run_rate,
             "allocation": self._run_allocation,
+            "reliability": self._run_reliability,
+            "reliability_opt": self._run_reliability_opt,
             "output": self._run_output,
         }
         self.tasks: list[Task] = []
@@ -133,6 +153,11 @@ class MultirotorAutopilot:
             rate_hz = self.tick_hz if rate is None else float(rate)
             divider = max(1, int(round(self.tick_hz / rate_hz)))
             self.tasks.append(Task(name, self.tick_hz / divider, budget, runners[name], divider))
+        #: actuator reliability and the mixer weights (REFERENCE §003, ftcstack.health.reliability)
+        self.reliability = ReliabilityMonitor.from_airframe(
+            airframe, self.params, self.allocator.b_nominal, self.motor_output,
+            self._task_rate_hz("reliability"))
+        self.reliability_report: ReliabilityReport | None = None
 
     # ------------------------------------------------------------------ the tick
     def step(self, now_us: int, frame: SensorFrame) -> ActuatorCommand:
@@ -177,13 +202,55 @@ class MultirotorAutopilot:
                                self.actuator_sp, self.command, self.virtual_cmd,
                                self.allocator_status, in_air)
         self.fault_report = report
-        np.copyto(self.effectiveness, report.effectiveness_accepted)
+        self.commander.set_position_lost(now_us, self.fdd.sensors.gps_lost)
+        e_new = report.effectiveness_accepted
+        if self.actuator_sp is not None and self._flying and (e_new != self.effectiveness).any():
+            # bumpless re-allocation: the torque the rate integrators made up for comes back
+            u = self.actuator_sp.effort
+            self.rate.shift_integral(self.allocator.b_nominal[:3] @ ((self.effectiveness - e_new) * u))
+        np.copyto(self.effectiveness, e_new)
+        self._update_attainable(now_us)
+        self._apply_dftc(now_us, report)
+
+    def _apply_dftc(self, now_us: int, report: FaultReport) -> None:
+        """DFTC (REFERENCE §000): K_eff into the attitude and horizontal guidance gains
+        (MC_DFTC_EN), the direction policy into the mixer (CA_DIR_POLICY), T_min to the
+        commander's abort check (MC_DFTC_*)."""
+        p = self.params
+        k = report.cutback_gain if p["MC_DFTC_EN"] else 1.0
+        self.attitude.cutback = k
+        self.position.cutback = k
+        al = self.allocator
+        al.direction_policy = int(p["CA_DIR_POLICY"])
+        al.direction_axes = (0, 1, 2) if p["FD_SAT_AXES"] else (0, 1)
+        al.direction_weights = self.fdd.saturation.direction_weights
+        self.commander.dftc_check(now_us, report.min_time_s)
+
+    def _update_attainable(self, now_us: int) -> None:
+        """Re-run the attainable-set LPs when the effectiveness changed; tell the controllers
+        (yaw free, thrust and tilt limits). The commander reads ``attainable_set``."""
+        u_min, u_max = self.motor_output.thrust_bounds(self.battery_voltage_v)
+        att = self.attainable.update(now_us, self.effectiveness, u_min, u_max)
+        if not self.attainable.changed:
+            return
+        self.attainable_set = att
+        yaw_free = not att.yaw_control
+        self.attitude.yaw_free = yaw_free
+        self.rate.set_yaw_free(yaw_free, bool(self.params["CA_SPIN_COMP"]))
+        if att.mode == "full" and bool(np.all(att.effectiveness >= 1.0)):
+            self.position.set_limits(self._thrust_max_nominal_n, self._tilt_max_nominal_rad)
+        else:
+            t_max = att.thrust_max_n if att.mode == "full" else att.thrust_max_yaw_free_n
+            tilt = att.max_tilt_rad if att.max_tilt_rad > 0.0 else self._tilt_max_nominal_rad
+            self.position.set_limits(min(self._thrust_max_nominal_n, t_max),
+                                     min(self._tilt_max_nominal_rad, tilt))
 
     def _run_commander(self, now_us: int) -> None:
         est = self.estimate
         if est is None:
             return
         thrust = self.virtual_cmd.v[3] if self.virtual_cmd is not None else 0.0
+        self.commander.on_fault_state(now_us, self.fault_report, self.attainable_set)
         self.trajectory_sp = self.commander.step(now_us, est, float(thrust))
         self.status = self.commander.status(now_us)
         flying = self.trajectory_sp is not None
@@ -221,8 +288,10 @@ class MultirotorAutopilot:
     def _run_attitude(self, now_us: int) -> None:
         if self.attitude_sp is None or self.estimate is None:
             self.rate_sp = None
+            self.fdd.saturation.set_tracking(None, None)
             return
         self.rate_sp = self.attitude.step(now_us, self.estimate, self.attitude_sp)
+        self.fdd.saturation.set_tracking(self.attitude.error_frd_rad, self.estimate.rate_frd_rad_s)
 
     def _run_rate(self, now_us: int) -> None:
         if self.rate_sp is None or self.estimate is None:
@@ -237,6 +306,21 @@ class MultirotorAutopilot:
         u_min, u_max = self.motor_output.thrust_bounds(self.battery_voltage_v)
         self.actuator_sp, self.allocator_status = self.allocator.step(
             now_us, self.virtual_cmd.v, u_min, u_max, self.effectiveness, self.weights)
+
+    def _run_reliability(self, now_us: int) -> None:
+        """Loads -> lambda_i, R_i, R_g (ReliabilityReport); the mixer weights W_u for the next
+        ticks (CA_REL_MODE)."""
+        effort = self.actuator_sp.effort if self.actuator_sp is not None else None
+        flying = self._flying and self.virtual_cmd is not None
+        self.reliability_report = self.reliability.step(
+            now_us, effort, self.commander.armed, self.virtual_cmd.v if flying else None,
+            self.effectiveness)
+        np.copyto(self.weights, self.reliability.weights)
+
+    def _run_reliability_opt(self, now_us: int) -> None:
+        """CA_REL_MODE 2: re-plan the loads that maximise R_g at the horizon (low rate)."""
+        self.reliability.optimise(now_us, self.effectiveness,
+                                  1.0 / self._task_rate_hz("reliability_opt"))
 
     def _run_output(self, now_us: int) -> None:
         if not self.commander.armed:

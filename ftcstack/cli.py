@@ -1,4 +1,4 @@
-"""The ``ftcstack`` command: launch, demo, plot, bench, airframes.
+"""The ``ftcstack`` command: launch, demo, plot, bench, airframes, scenario, campaign.
 
 A bad config file or argument ends the command with one line naming the file and field (or the
 argument) on stderr and exit code 2; nothing else is printed as a traceback.
@@ -71,6 +71,15 @@ def cmd_launch(args: argparse.Namespace) -> int:
         for problem in params.load(params_path):
             print(f"ftcstack: {problem} (skipped)", file=sys.stderr)
     sim = SitlVehicle(airframe, _world(args), params=params, log_rate_hz=args.log_rate)
+    from vehicles.faults import parse_fault
+    for text in args.fault or []:
+        try:
+            sim.inject(parse_fault(text))
+        except ValueError as err:
+            msg = str(err)
+            print(f"ftcstack: {msg if msg.startswith('bad fault') else f'bad fault {text!r}: {msg}'}",
+                  file=sys.stderr)
+            return 2
     tlog_dir = Path(args.tlog_dir) if args.tlog_dir else None
     links = []
     try:
@@ -242,6 +251,51 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_scenario(args: argparse.Namespace) -> int:
+    """Run one scenario in lockstep; print and write its metrics, log and PNG (exit 0 pass,
+    1 an expectation failed, 2 a bad file)."""
+    from ftcstack.scenario import list_scenarios, run_scenario
+    if args.list or not args.name:
+        for name in list_scenarios():
+            print(name)
+        return 0 if args.list else 2
+    result = run_scenario(args.name, seed=args.seed)
+    out = Path(args.out or f"runs/scenario/{result.name}_s{result.seed}")
+    paths = result.save(out, plot=not args.no_plot)
+    print(result.summary())
+    for what, path in paths.items():
+        print(f"  {what:<8} {path}")
+    return 0 if result.passed else 1
+
+
+def cmd_campaign(args: argparse.Namespace) -> int:
+    """Scenarios x seeds, a progress bar on stderr, one table (CSV + markdown) written and printed."""
+    from ftcstack.scenario import (campaign_table_csv, campaign_table_markdown, list_scenarios,
+                                   parse_seeds, progress_bar, run_campaign)
+    names = list_scenarios() if args.all else list(args.names)
+    if not names:
+        print("ftcstack campaign: name scenarios or give --all", file=sys.stderr)
+        return 2
+    try:
+        seeds = None if args.seeds in (None, "scenario") else parse_seeds(args.seeds)
+    except ValueError as err:
+        print(f"ftcstack campaign: --seeds: {err}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    def progress(done: int, total: int, row: dict) -> None:
+        print(progress_bar(done, total, row), file=sys.stderr, flush=True)
+
+    rows = run_campaign(names, seeds, jobs=max(1, args.jobs), out_dir=out / "runs", progress=progress)
+    table = campaign_table_markdown(rows)
+    (out / "campaign.md").write_text(table + "\n")
+    campaign_table_csv(rows, out / "campaign.csv")
+    print(table)
+    print(f"table: {out / 'campaign.csv'}, {out / 'campaign.md'}")
+    return 0 if all(r.get("pass") for r in rows) else 1
+
+
 def cmd_airframes(args: argparse.Namespace) -> int:
     status = 0
     for name in list_airframes():
@@ -271,6 +325,10 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--log", default=None, help="log file (default logs/launch_<airframe>_i<N>.npz)")
     sp.add_argument("--log-rate", type=_positive, default=50.0, help="log rows per second")
     sp.add_argument("--duration", type=_positive, default=None, help="stop after this many simulated s")
+    sp.add_argument("--fault", action="append", metavar="SPEC",
+                    help="inject a fault (repeatable): TARGET[:INSTANCE]:KIND[=VALUE][@START_S]"
+                         "[+DURATION_S], e.g. motor:1:off@10, motor:5:effectiveness=0.5@12, "
+                         "gyro:bias_step=0,0,0.05@20+5, gps:loss@30+10 (see vehicles/faults.py)")
     sp.set_defaults(func=cmd_launch)
 
     sp = sub.add_parser("demo", help="fly an octocopter over MAVLink: takeoff, square, land; "
@@ -309,6 +367,27 @@ def build_parser() -> argparse.ArgumentParser:
 
     sp = sub.add_parser("airframes", help="list and validate the airframes")
     sp.set_defaults(func=cmd_airframes)
+
+    sp = sub.add_parser("scenario", help="run a fault scenario (lockstep) and score it",
+                        description="Runs configs/scenarios/NAME.yaml (or a YAML path) in "
+                                    "lockstep, prints the metrics and the checks of its expect: "
+                                    "block and writes metrics.json, the flight log, the FDD trace "
+                                    "and a PNG. Exit 0 all checks pass, 1 one fails, 2 bad file.")
+    sp.add_argument("name", nargs="?", help="scenario name or YAML path")
+    sp.add_argument("--seed", type=int, default=None, help="seed (default: the file's seed)")
+    sp.add_argument("--out", default=None, help="output folder (default runs/scenario/NAME_sSEED)")
+    sp.add_argument("--no-plot", action="store_true", help="skip the PNG")
+    sp.add_argument("--list", action="store_true", help="list the shipped scenarios")
+    sp.set_defaults(func=cmd_scenario)
+
+    sp = sub.add_parser("campaign", help="run scenarios x seeds; one table (CSV + markdown)")
+    sp.add_argument("names", nargs="*", help="scenario names or YAML paths")
+    sp.add_argument("--all", action="store_true", help="every scenario in configs/scenarios")
+    sp.add_argument("--seeds", default="scenario",
+                    help="seeds: 1-5, 1,2,3 or 'scenario' = each file's seeds list (default)")
+    sp.add_argument("--jobs", type=int, default=1, help="parallel processes (default 1)")
+    sp.add_argument("--out", default="runs/campaign", help="output folder (table and per-run metrics)")
+    sp.set_defaults(func=cmd_campaign)
     return p
 
 

@@ -143,8 +143,16 @@ class Commander:
         self.datalink_lost = False
         self.fence_breached = False
         self.failsafe = ""
+        self._dftc_since_us = -1       # T_min above MC_DFTC_TMIN since (-1 = not)
+        self._dftc_aborted = False     # the DFTC abort fired this flight
         self.prearm_reason = "estimator not ready"
         self.events: list[str] = []  # human-readable events, drained by the loop (STATUSTEXT later)
+        #: reconfiguration state seen by :meth:`on_fault_state`
+        self.attainable_mode = "full"
+        self.degraded_landing = False   # the commander landed because authority ran out
+        #: GPS lost or isolated (sensor FDD, :meth:`set_position_lost`): no position control
+        self.position_lost = False
+        self._pos_lost_since_us = -1
 
     # ------------------------------------------------------------------ helpers
     def _event(self, text: str) -> None:
@@ -502,6 +510,40 @@ class Commander:
         self._manual = (clip(x, -1.0, 1.0), clip(y, -1.0, 1.0), clip(z, 0.0, 1.0), clip(r, -1.0, 1.0))
         self._manual_rx_us = now_us
 
+    def set_position_lost(self, now_us: int, lost: bool) -> None:
+        """Sensor FDD: GPS lost / isolated (``lost``) or usable again; called every tick.
+
+        In the air in an auto mode, without position: hold the altitude (baro) and the heading,
+        damp the horizontal velocity to zero on the dead-reckoned estimate (attitude stays
+        level), and land after COM_POS_LOSS_T (like PX4's position-loss failsafe). GPS back
+        before the timeout: position control resumes, holding where the vehicle is."""
+        flying = self.armed and self.landed_state != LandedState.ON_GROUND
+        auto = self.nav_state not in EXTERNAL_MODES
+        if lost == self.position_lost:
+            timeout = self.params["COM_POS_LOSS_T"]
+            if lost and flying and not self._landing and self._pos_lost_since_us >= 0 \
+                    and now_us - self._pos_lost_since_us >= timeout * 1e6:
+                self._event("GPS lost: landing")
+                self.failsafe = "position lost"
+                self.attitude_override = None
+                self.land()
+            return
+        self.position_lost = lost
+        if lost:
+            self._pos_lost_since_us = now_us
+            if flying:
+                self._event(f"GPS lost: holding altitude, landing in "
+                            f"{self.params['COM_POS_LOSS_T']:.0f} s")
+                if auto and not self._landing:
+                    self.hold()                  # stop the segment, altitude held from here
+            return
+        self._pos_lost_since_us = -1
+        if flying:
+            self._event("GPS regained: position control resumed")
+            if auto and not self._landing and self._est is not None:
+                self.hold()
+                self._hold_pos = self._pos()     # hold where it is now, not where it was
+
     def set_datalink(self, lost: bool) -> None:
         """The MAVLink endpoint reports GCS heartbeat loss / regain (NAV_DLL_ACT)."""
         if lost == self.datalink_lost:
@@ -529,6 +571,37 @@ class Commander:
         elif action == "land":
             self.land()
 
+    def dftc_check(self, now_us: int, min_time_s: float) -> None:
+        """DFTC autocommander (REFERENCE §000): abort the task when the minimum-time indicator
+        T_min (s, from ftcstack.fdd.saturation; NaN = none) stays above MC_DFTC_TMIN for
+        MC_DFTC_TDEB, so a momentary gust or aggressive command never aborts. MC_DFTC_ABORT:
+        1 Return (Land when a return is impossible: no valid position), 2 Land, 0 warn only.
+        Once per flight; nothing while already landing."""
+        p = self.params
+        if not (self.armed and self.landed_state == LandedState.IN_AIR):
+            self._dftc_since_us = -1
+            if self.landed_state == LandedState.ON_GROUND:
+                self._dftc_aborted = False
+            return
+        thr = p["MC_DFTC_TMIN"]
+        if not min_time_s > thr:            # NaN: not computed
+            self._dftc_since_us = -1
+            return
+        if self._dftc_since_us < 0:
+            self._dftc_since_us = now_us
+        if self._dftc_aborted or now_us - self._dftc_since_us < p["MC_DFTC_TDEB"] * 1e6:
+            return
+        self._dftc_aborted = True
+        action = int(p["MC_DFTC_ABORT"])
+        if self.nav_state == NavState.AUTO_LAND or self._landing:
+            action = 0                      # already coming down
+        elif action == 1 and (self._est is None or not self._est.valid):
+            action = 2
+        what = ("task at risk", "aborting: RTL", "aborting: Land")[action]
+        self._event(f"DFTC: T_min {min_time_s:.1f} s > {thr:.1f} s, {what}")
+        if action:
+            self._failsafe("rtl" if action == 1 else "land", "dftc")
+
     def _check_geofence(self, est: StateEstimate) -> None:
         p = self.params
         d = est.pos_ned_m - self.home_ned_m
@@ -549,6 +622,39 @@ class Commander:
                     self._failsafe("land", "geofence")
         elif not breach and self.fence_breached:
             self.fence_breached = False
+
+    # ------------------------------------------------------------------ reconfiguration
+    def on_fault_state(self, now_us: int, report, attainable) -> None:  # noqa: ANN001
+        """React to the post-fault attainable set (:class:`~ftcstack.topics.AttainableSet`,
+        computed from the FDD's accepted effectiveness; ``report`` is the
+        :class:`~ftcstack.topics.FaultReport`; either may be None). Events (STATUSTEXT) on each
+        change of what is attainable, e.g. "yaw control given up"; when only relaxed hover is left or nothing
+        can hold the vehicle, land as gently as the remaining authority allows and say so;
+        yaw given up lands too when CA_DEG_ACT = 1; otherwise the mission goes on."""
+        # the per-motor "motor 3: effectiveness 0.48, re-allocated" events are the actuator
+        # FDD's (it accepts the estimate); the commander reports what the attainable set says
+        if attainable is None or attainable.mode == self.attainable_mode:
+            return
+        old, mode = self.attainable_mode, attainable.mode
+        self.attainable_mode = mode
+        lost = ", ".join(str(i + 1) for i in np.flatnonzero(attainable.dead).tolist())
+        who = f"motor {lost} lost" if lost else "actuators degraded"
+        flying = self.armed and self.landed_state != LandedState.ON_GROUND
+        if mode == "full":
+            self._event(f"full control available (was {old})")
+            return
+        if mode == "yaw_free":
+            land = flying and int(self.params["CA_DEG_ACT"]) == 1
+            self._event("yaw control given up" + (", landing" if land else ""))
+        elif mode == "relaxed_hover":
+            land = flying
+            self._event(f"{who}: yaw control given up, relaxed hover" + (", landing" if land else ""))
+        else:
+            land = flying
+            self._event(f"{who}: cannot hold" + (", landing" if land else ""))
+        if land and not self._landing:
+            self.degraded_landing = True
+            self.land()
 
     # ------------------------------------------------------------------ step
     def update_estimate(self, now_us: int, est: StateEstimate) -> None:
@@ -595,6 +701,11 @@ class Commander:
             pos_sp = np.array([pos_sp[0], pos_sp[1], np.nan])
             vel_sp = np.array([0.0, 0.0, descent])
             acc_sp = np.zeros(3)
+        if self.position_lost and state not in EXTERNAL_MODES:
+            # no position: horizontal velocity damped to zero on the estimate, altitude held
+            pos_sp = np.array([np.nan, np.nan, pos_sp[2]])
+            vel_sp = np.array([0.0, 0.0, vel_sp[2]])
+            acc_sp = np.array([0.0, 0.0, acc_sp[2]])
         if state == NavState.AUTO_MISSION and self._segment is None and not self.mission_finished \
                 and 0 <= self.mission_seq < len(self.mission):
             self._mission_item_done(now_us)

@@ -116,6 +116,8 @@ def _convert(value: Any, tp: Any, meta: dict, file: str, path: str) -> Any:
         if value is None:
             return None
         return _convert(value, args[0], meta, file, path)
+    if tp is ReliabilityBlock:
+        return ReliabilityBlock.from_yaml(value, file, path)
     if origin is Literal:
         if value not in get_args(tp):
             raise ConfigError(file, path, f"expected {_type_name(tp)}, got {value!r}")
@@ -342,6 +344,74 @@ class PerturbationConfig:
     motor_time_constant: float = spec(0.10, lo=0.0, hi=0.5, doc="per motor")
 
 
+@dataclass(frozen=True)
+class ReliabilityBlock:
+    """A reliability block diagram (REFERENCE §003), the airframe's ``reliability`` entry.
+
+    Grammar (YAML)::
+
+        BLOCK := MOTOR                     # an integer 1..N: rotor N of ``rotors``
+               | {series: [BLOCK, ...]}    # works while every block works
+               | {parallel: [BLOCK, ...]}  # works while any block works
+
+    Every rotor appears exactly once. Omitted: all rotors in series (a quadrotor or a hexarotor
+    without redundancy). Example, the coaxial X8 (pairs in parallel, arms in series):
+    ``reliability: {series: [{parallel: [1, 5]}, {parallel: [2, 6]}, ...]}``.
+    """
+
+    kind: Literal["motor", "series", "parallel"]
+    motor: int = 0                                   # 1-based rotor number (kind "motor")
+    blocks: tuple["ReliabilityBlock", ...] = ()      # the sub-blocks (series / parallel)
+
+    @classmethod
+    def from_yaml(cls, value: Any, file: str, path: str) -> "ReliabilityBlock":
+        """Parse one BLOCK of the grammar above; a malformed one is a one-line ConfigError."""
+        if isinstance(value, int) and not isinstance(value, bool):
+            if value < 1:
+                raise ConfigError(file, path, f"expected a motor number >= 1, got {value!r}")
+            return cls("motor", motor=value)
+        if isinstance(value, dict) and len(value) == 1:
+            (kind, items), = value.items()
+            if kind in ("series", "parallel"):
+                if not isinstance(items, list) or not items:
+                    raise ConfigError(file, f"{path}.{kind}",
+                                      f"expected a non-empty list of blocks, got {items!r}")
+                return cls(kind, blocks=tuple(
+                    cls.from_yaml(v, file, f"{path}.{kind}[{i}]") for i, v in enumerate(items)))
+        raise ConfigError(file, path, "expected a motor number, {series: [...]} or "
+                                      f"{{parallel: [...]}}, got {value!r}")
+
+    @classmethod
+    def all_series(cls, n_motors: int) -> "ReliabilityBlock":
+        """Motors 1..n in series (the default)."""
+        return cls("series", blocks=tuple(cls("motor", motor=i + 1) for i in range(n_motors)))
+
+    def motors(self) -> tuple[int, ...]:
+        """The motor numbers in the diagram, in order of appearance (with repeats)."""
+        if self.kind == "motor":
+            return (self.motor,)
+        return tuple(m for b in self.blocks for m in b.motors())
+
+    def check(self, n_motors: int) -> str | None:
+        """None if every motor 1..n appears exactly once, else what is wrong."""
+        seen = self.motors()
+        bad = sorted({m for m in seen if m > n_motors})
+        if bad:
+            return f"motor {bad[0]} does not exist (rotors are 1..{n_motors})"
+        dup = sorted({m for m in seen if seen.count(m) > 1})
+        if dup:
+            return f"motor {dup[0]} appears more than once"
+        missing = sorted(set(range(1, n_motors + 1)) - set(seen))
+        if missing:
+            return f"motor(s) {', '.join(map(str, missing))} missing (every rotor exactly once)"
+        return None
+
+    def __str__(self) -> str:
+        if self.kind == "motor":
+            return str(self.motor)
+        return f"{{{self.kind}: [{', '.join(str(b) for b in self.blocks)}]}}"
+
+
 @dataclass(frozen=True, kw_only=True)
 class AirframeConfig:
     """A multirotor airframe (configs/vehicles/NAME.yaml). See README 'Config format'."""
@@ -361,15 +431,28 @@ class AirframeConfig:
     sensors: SensorsConfig = spec()
     gains: MultirotorGains = spec()
     perturbation: PerturbationConfig = spec(default_factory=PerturbationConfig)
+    reliability: ReliabilityBlock | None = spec(
+        None, doc="reliability block diagram of the rotors (ReliabilityBlock); none = all in series")
 
     def _validate(self) -> tuple[str, str] | None:
         if len(self.rotors) < 3:
             return "rotors", f"expected at least 3 rotors, got {len(self.rotors)}"
+        if self.reliability is not None:
+            problem = self.reliability.check(len(self.rotors))
+            if problem is not None:
+                return "reliability", problem
         if self.inertia_kg_m2[0] + self.inertia_kg_m2[1] < self.inertia_kg_m2[2] * 0.999:
             return "inertia_kg_m2", "violates the triangle inequality Ixx + Iyy >= Izz"
         if self.battery.cell_v_empty >= self.battery.cell_v_full:
             return "battery.cell_v_empty", "must be below battery.cell_v_full"
         return None
+
+    @property
+    def reliability_diagram(self) -> ReliabilityBlock:
+        """The declared reliability block diagram, or all rotors in series."""
+        if self.reliability is None:
+            return ReliabilityBlock.all_series(len(self.rotors))
+        return self.reliability
 
 
 # --------------------------------------------------------------------------- where files live

@@ -69,3 +69,76 @@ def plot_log(log_path: str | Path, png_path: str | Path | None = None) -> Path:
     fig.savefig(out, dpi=90)
     plt.close(fig)
     return out
+
+
+def plot_scenario(result, png_path: str | Path) -> Path:  # noqa: ANN001 - scenario.ScenarioResult
+    """``ftcstack scenario``'s PNG: altitude / position deviation from the setpoint, attitude,
+    per-motor true vs estimated effectiveness, and which unit the FDD isolated when; fault
+    starts are red dashed lines, first isolations green dotted ones."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cols = result.log.as_dict()
+    tr = result.trace
+    t = cols["t_s"]
+    out = Path(png_path)
+    fig, axes = plt.subplots(4, 1, figsize=(11, 13), sharex=True)
+    fig.suptitle(f"scenario {result.name}: {result.airframe}, seed {result.seed}, "
+                 f"{'PASS' if result.passed else 'FAIL'}")
+
+    ax = axes[0]
+    ax.plot(t, -(cols["truth.pos_d_m"] - cols["sp.pos_d_m"]), label="altitude - setpoint")
+    ax.plot(t, np.hypot(cols["truth.pos_n_m"] - cols["sp.pos_n_m"],
+                        cols["truth.pos_e_m"] - cols["sp.pos_e_m"]), label="horizontal distance to setpoint")
+    ax.set_ylabel("deviation [m]")
+    ax.legend(fontsize=7, loc="best")
+
+    ax = axes[1]
+    for name, color in (("roll", "tab:blue"), ("pitch", "tab:orange")):
+        ax.plot(t, np.degrees(cols[f"truth.{name}_rad"]), color=color, label=f"{name} truth")
+        ax.plot(t, np.degrees(cols[f"sp.att_{name}_rad"]), color=color, ls=":", lw=1, label=f"{name} sp")
+    ax.set_ylabel("attitude [deg]")
+    ax2 = ax.twinx()
+    ax2.plot(t, np.degrees(cols["truth.yaw_rad"]), color="tab:green", lw=0.8, label="yaw truth")
+    ax2.set_ylabel("yaw [deg]")
+    ax.legend(fontsize=7, loc="upper left")
+    ax2.legend(fontsize=7, loc="upper right")
+
+    ax = axes[2]
+    n = tr.eff.shape[1]
+    cmap = plt.get_cmap("tab10")
+    for i in range(n):
+        ax.plot(tr.t_s, tr.true_eff[:, i], color=cmap(i % 10), lw=1.5, label=f"m{i + 1} true")
+        ax.plot(tr.t_s, tr.eff[:, i], color=cmap(i % 10), lw=0.8, ls="--", label=f"m{i + 1} est.")
+    ax.set_ylabel("effectiveness [-]")
+    ax.set_ylim(-0.05, 1.15)
+    ax.legend(ncol=8, fontsize=6, loc="lower left")
+
+    ax = axes[3]
+    from ftcstack.scenario import SENSOR_NAMES
+    units = [f"motor{i + 1}" for i in range(n)] + list(SENSOR_NAMES) + ["detected"]
+    masks = [tr.iso_act[:, i] for i in range(n)] + [tr.iso_sen[:, j] for j in range(len(SENSOR_NAMES))] \
+        + [tr.detected]
+    for k, m in enumerate(masks):
+        ax.fill_between(tr.t_s, k - 0.4, k + 0.4, where=m, color="tab:red" if k < len(masks) - 1
+                        else "tab:purple", step="post", lw=0)
+    ax.set_yticks(range(len(units)))
+    ax.set_yticklabels(units, fontsize=7)
+    ax.set_ylim(-0.6, len(units) - 0.4)
+    ax.set_ylabel("isolated")
+    ax.set_xlabel("time [s]")
+
+    for f in result.metrics.get("faults", []):
+        for a in axes:
+            a.axvline(f["start_s"], color="tab:red", ls="--", lw=1)
+            if f.get("isolation_delay_s") is not None:
+                a.axvline(f["start_s"] + f["isolation_delay_s"], color="tab:green", ls=":", lw=1.2)
+    for a in axes:
+        a.grid(True, alpha=0.3)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=80)
+    plt.close(fig)
+    return out

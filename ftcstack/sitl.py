@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -26,7 +26,8 @@ from ftcstack.config import AirframeConfig
 from ftcstack.flightlog import FlightLog
 from ftcstack.params import ParamStore
 from ftcstack.topics import LandedState, NavState
-from vehicles.base import WorldConfig
+from vehicles.base import WindConfig, WorldConfig  # noqa: F401 - WindConfig for ftcstack.scenario
+from vehicles.faults import ALLOWED_KINDS, FaultSpec, FaultTarget  # noqa: F401 - ALLOWED_KINDS too
 from vehicles.multirotor import MultirotorPlant
 
 
@@ -36,6 +37,10 @@ def _euler_from_q(q: np.ndarray) -> tuple[float, float, float]:
     pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
     yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
     return roll, pitch, yaw
+
+
+#: the sensors of the fault columns (FaultReport.isolated_sensors names, FaultTarget values)
+SENSOR_NAMES = ("gyro", "accel", "gps", "baro", "mag", "esc_telemetry")
 
 
 def log_columns(n_act: int) -> list[tuple[str, str, str]]:
@@ -75,6 +80,33 @@ def log_columns(n_act: int) -> list[tuple[str, str, str]]:
              ("status.landed_state", "enum", "MAV_LANDED_STATE"),
              ("status.mission_seq", "1", "current mission item (-1 none)"),
              ("sensor.battery_v", "V", "measured battery voltage")]
+    # injected truth (the plant's faults), for scoring
+    cols += [(f"truth.rotor{i + 1}_eff", "1", f"true thrust effectiveness of rotor {i + 1} "
+              "(1 healthy, e, p, 0 off; intermittent 0/1 by phase; NaN stuck)") for i in range(n_act)]
+    cols += [(f"truth.fault_{s}", "bool", f"an injected {s} fault is active") for s in SENSOR_NAMES]
+    # the stack's FaultReport (NaN when absent)
+    cols += [("fdd.detected", "bool", "FDD: a fault is flagged (debounced)"),
+             ("fdd.actuator_group", "bool", "FDD: the actuator-group filter fires"),
+             ("fdd.sensor_group", "bool", "FDD: the sensor-group filter fires"),
+             ("fdd.residual_stat", "1", "FDD: normalised residual statistic (NIS / dof)")]
+    cols += [(f"fdd.eff{i + 1}", "1", f"FDD: effectiveness estimate of motor {i + 1}") for i in range(n_act)]
+    cols += [(f"fdd.eff{i + 1}_std", "1", f"FDD: 1-sigma of the estimate of motor {i + 1}")
+             for i in range(n_act)]
+    cols += [(f"fdd.eff{i + 1}_accepted", "1", f"FDD: effectiveness of motor {i + 1} the mixer uses")
+             for i in range(n_act)]
+    cols += [(f"fdd.motor{i + 1}_isolated", "bool", f"FDD: motor {i + 1} isolated as faulty")
+             for i in range(n_act)]
+    cols += [(f"fdd.{s}_isolated", "bool", f"FDD: {s} isolated as faulty") for s in SENSOR_NAMES]
+    cols += [("fdd.sat_depth", "1", "FDD: depth of saturation a(t) (REFERENCE §000)"),
+             ("fdd.sat_depth_eff", "1", "FDD: moving-window effective depth a_eff"),
+             ("fdd.cutback_gain", "1", "FDD: DFTC cutback gain K_eff"),
+             ("fdd.min_time_s", "s", "FDD: minimum-time indicator T_min")]
+    # the ReliabilityReport (NaN when absent)
+    cols += [(f"rel.motor{i + 1}_R", "1", f"reliability R_i of motor {i + 1}") for i in range(n_act)]
+    cols += [("rel.R_g", "1", "system reliability R_g (reliability block diagram)"),
+             ("rel.R_g_horizon", "1", "R_g extrapolated to the horizon"),
+             ("rel.horizon_s", "s", "reliability horizon t_m")]
+    cols += [(f"rel.motor{i + 1}_weight", "1", f"mixer weight W_u of motor {i + 1}") for i in range(n_act)]
     return cols
 
 
@@ -118,12 +150,18 @@ class SitlVehicle:
         self.endpoint = None
         self.params = self.autopilot.params
         self.keep_samples = keep_samples
+        #: fault schedule (see inject): pending specs by start time; active ones by unit
+        #: ((target, instance) -> (spec, clear time s))
+        self._faults_pending: list[FaultSpec] = []
+        self._faults_active: dict[tuple[FaultTarget, int], tuple[FaultSpec, float]] = {}
 
     @property
     def t_s(self) -> float:
         return self.now_us * 1e-6
 
     def tick(self) -> None:
+        if self._faults_pending or self._faults_active:
+            self._update_faults()
         self.now_us += self.tick_us
         t0 = time.perf_counter_ns()
         frame = self.plant.step(self.autopilot.command, self.now_us)
@@ -196,6 +234,28 @@ class SitlVehicle:
         st = ap.status
         put((float(st.armed), float(int(st.nav_state)), float(int(st.landed_state)),
              float(st.mission_seq), ap.battery_voltage_v))
+        eff = tr.thrust_effectiveness
+        put(eff[:n] if len(eff) >= n else [1.0] * n)
+        active = tr.sensor_faults
+        put([float(s in active) for s in SENSOR_NAMES])
+        fr = ap.fault_report
+        if fr is not None:
+            put((float(fr.detected), float(fr.actuator_group_fault), float(fr.sensor_group_fault),
+                 fr.residual_stat))
+            put(fr.effectiveness[:n]); put(fr.effectiveness_std[:n]); put(fr.effectiveness_accepted[:n])
+            iso = fr.isolated_actuators
+            put([float(k in iso) for k in range(n)])
+            put([float(s in fr.isolated_sensors) for s in SENSOR_NAMES])
+            put((fr.saturation_depth, fr.saturation_depth_eff, fr.cutback_gain, fr.min_time_s))
+        else:
+            put([nan] * (4 + 4 * n + len(SENSOR_NAMES) + 4))
+        rr = getattr(ap, "reliability_report", None)
+        if rr is not None:
+            put(rr.reliability[:n])
+            put((rr.system_reliability, rr.horizon_reliability, rr.horizon_s))
+            put(rr.weights[:n])
+        else:
+            put([nan] * (2 * n + 3))
         assert i == len(row), (i, len(row))
 
     # ------------------------------------------------------------------ MAVLink, SITL hooks
@@ -213,42 +273,104 @@ class SitlVehicle:
             self.endpoint.reboot_requested = False
             self.endpoint.statustext("Rebooted")
 
-    def inject_failure(self, unit: int, failure_type: int, instance: int, value: float
-                       ) -> tuple[int, str]:
-        """The one SITL failure-injection hook (stack -> world), behind MAV_CMD_INJECT_FAILURE.
-
-        unit 101 (SYSTEM_MOTOR), instance = motor number 1..N, 0 = all; type 0 OK (clear),
-        1 OFF, 2 STUCK (at the present duty), 4 WRONG with param4 = effectiveness factor in
-        [0, 1] (ftcstack extension: a partial loss; the standard command has no magnitude).
-        Returns (MAV_RESULT, text)."""
-        from pymavlink.dialects.v20 import common as M
-        from vehicles.base import ActuatorFault, ActuatorFaultKind
-        n = self.autopilot.n_actuators
-        if unit != M.FAILURE_UNIT_SYSTEM_MOTOR:
-            return M.MAV_RESULT_UNSUPPORTED, f"Failure unit {unit} not supported yet"
-        if not 0 <= instance <= n:
-            return M.MAV_RESULT_DENIED, f"Failure injection: no motor {instance} (1..{n}, 0 = all)"
-        motors = range(n) if instance == 0 else [instance - 1]
-        if failure_type == M.FAILURE_TYPE_OK:
-            for i in motors:
-                self.plant.set_actuator_fault(None, i)
-            return M.MAV_RESULT_ACCEPTED, f"Failure cleared: motor {instance or 'all'}"
-        if failure_type == M.FAILURE_TYPE_OFF:
-            make = lambda i: ActuatorFault(i, ActuatorFaultKind.OFF)  # noqa: E731
-        elif failure_type == M.FAILURE_TYPE_STUCK:
-            duty = self.autopilot.command.command
-            make = lambda i: ActuatorFault(i, ActuatorFaultKind.STUCK,  # noqa: E731
-                                           float(duty[i]) if math.isfinite(duty[i]) else 0.0)
-        elif failure_type == M.FAILURE_TYPE_WRONG:
-            if not (math.isfinite(value) and 0.0 <= value <= 1.0):
-                return M.MAV_RESULT_DENIED, "Failure injection: param4 (effectiveness) must be in [0, 1]"
-            make = lambda i: ActuatorFault(i, ActuatorFaultKind.EFFECTIVENESS, float(value))  # noqa: E731
+    # ------------------------------------------------------------------ fault injection
+    def inject(self, spec: FaultSpec) -> None:
+        """The one fault-injection hook (scenario schedule, MAV_CMD_INJECT_FAILURE, ``launch
+        --fault``): apply ``spec`` to the plant at the simulated time ``spec.start_s`` (at once
+        if that is now or past) and clear it ``spec.duration_s`` after it was applied. Faults
+        act from the first tick starting at or after their time. Each start and clear is a log
+        event ("fault injected: motor 1 off"), never a message to the stack."""
+        if not isinstance(spec, FaultSpec):
+            raise TypeError(f"inject() takes a FaultSpec, got {type(spec).__name__}")
+        n = self.plant.n_rotors
+        if spec.target == FaultTarget.MOTOR and spec.instance > n:
+            raise ValueError(f"motor {spec.instance}: no such motor (1..{n}, 0 = all)")
+        if spec.target == FaultTarget.ESC_TELEMETRY and self.plant.esc is None:
+            raise ValueError("esc_telemetry: this airframe has no ESC telemetry")
+        if spec.start_s <= self.t_s + 1e-9:
+            self._apply_fault(spec)
         else:
-            return M.MAV_RESULT_UNSUPPORTED, f"Failure type {failure_type} not supported for motors yet"
-        for i in motors:
-            self.plant.set_actuator_fault(make(i))
-        self.log.event(self.t_s, f"fault injected: motor {instance or 'all'} type {failure_type}")
-        return M.MAV_RESULT_ACCEPTED, f"Failure injected: motor {instance or 'all'} type {failure_type}"
+            k = len(self._faults_pending)
+            while k > 0 and self._faults_pending[k - 1].start_s > spec.start_s:
+                k -= 1
+            self._faults_pending.insert(k, spec)
+
+    def clear_faults(self, target: FaultTarget | str | None = None,
+                     instance: int | None = None) -> None:
+        """Clear active and pending faults of ``target`` (None = every target), ``instance``
+        (None = every instance; motor 0 = every motor)."""
+        tgt = None if target is None else FaultTarget(target)
+        inst = None if instance in (None, 0) else int(instance)
+
+        def match(t: FaultTarget, i: int) -> bool:
+            return (tgt is None or t == tgt) and (inst is None or i == inst or i == 0)
+
+        self._faults_pending = [s for s in self._faults_pending if not match(s.target, s.instance)]
+        for key in [k for k in self._faults_active if match(*k)]:
+            self._clear_key(key)
+
+    def active_faults(self) -> list[FaultSpec]:
+        """The faults acting on the plant now (a motor-0 spec once), in order of application."""
+        seen: list[FaultSpec] = []
+        for spec, _ in self._faults_active.values():
+            if not any(spec is s for s in seen):
+                seen.append(spec)
+        return seen
+
+    def pending_faults(self) -> list[FaultSpec]:
+        """Faults scheduled for later, by start time."""
+        return list(self._faults_pending)
+
+    def _fault_keys(self, spec: FaultSpec) -> list[tuple[FaultTarget, int]]:
+        if spec.target == FaultTarget.MOTOR and spec.instance == 0:
+            return [(FaultTarget.MOTOR, i + 1) for i in range(self.plant.n_rotors)]
+        return [(spec.target, spec.instance)]
+
+    def _apply_fault(self, spec: FaultSpec) -> None:
+        t = self.t_s
+        self.plant.apply_fault(spec)
+        for key in self._fault_keys(spec):
+            self._faults_active[key] = (spec, t + spec.duration_s)
+        self.log.event(t, f"fault injected: {spec.describe()}")
+
+    def _clear_key(self, key: tuple[FaultTarget, int]) -> None:
+        spec, _ = self._faults_active.pop(key)
+        self.plant.clear_fault(key[0], key[1])
+        desc = replace(spec, instance=key[1]).describe() if key[0] == FaultTarget.MOTOR else spec.describe()
+        self.log.event(self.t_s, f"fault cleared: {desc}")
+
+    def _update_faults(self) -> None:
+        """Start the pending faults that are due and clear the expired ones (tick start)."""
+        t = self.t_s + 1e-9
+        for key in [k for k, (_, t_clear) in self._faults_active.items() if t >= t_clear]:
+            self._clear_key(key)
+        while self._faults_pending and self._faults_pending[0].start_s <= t:
+            self._apply_fault(self._faults_pending.pop(0))
+
+    def inject_failure(self, unit: int, failure_type: int, instance: int, value: float,
+                       extra: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+                       ) -> tuple[int, str]:
+        """MAV_CMD_INJECT_FAILURE -> :meth:`inject` (mapping: vehicles.faults.spec_from_mavlink,
+        docs/MAVLINK.md). ``value`` = param4, ``extra`` = param5..7. Returns (MAV_RESULT, text);
+        the text (sent as STATUSTEXT with the ACK) says what was injected."""
+        from pymavlink.dialects.v20 import common as M
+        from vehicles.faults import FAILURE_UNIT_TARGETS, FailureRefused, spec_from_mavlink
+        try:
+            spec = spec_from_mavlink(unit, failure_type, instance, value, *extra,
+                                     n_motors=self.plant.n_rotors, start_s=self.t_s)
+            if spec is not None:
+                self.inject(spec)
+        except FailureRefused as e:
+            return (M.MAV_RESULT_UNSUPPORTED if e.unsupported else M.MAV_RESULT_DENIED), str(e)
+        except (ValueError, TypeError) as e:
+            return M.MAV_RESULT_DENIED, f"Failure injection: {e}"
+        if spec is None:
+            target = FAILURE_UNIT_TARGETS[int(unit)]
+            motor = target == FaultTarget.MOTOR
+            self.clear_faults(target, instance if motor else None)
+            return M.MAV_RESULT_ACCEPTED, (f"Failure cleared: {target.value}"
+                                           + (f" {instance or 'all'}" if motor else ""))
+        return M.MAV_RESULT_ACCEPTED, f"Failure injected: {spec.describe()}"
 
     # ------------------------------------------------------------------ running
     def run(self, until: Callable[["SitlVehicle"], bool], max_time_s: float,

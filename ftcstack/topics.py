@@ -294,6 +294,36 @@ class ReliabilityReport:
     weights: np.ndarray                  # (n_a,) W_u diagonal
 
 
+@dataclass(frozen=True, slots=True)
+class AttainableSet:
+    """What the actuators left can still do (``ftcstack.allocation.attainable``, small LPs
+    recomputed when the effectiveness in use changes). Moments in N m (FRD), thrust in N, all at
+    hover thrust T = m_nom g unless said otherwise.
+
+    ``mode``: "full" (hover with zero moments, margin on all three axes), "yaw_free" (roll/pitch
+    controllable, yaw given up), "relaxed_hover" (only the spinning relaxed hover of REFERENCE
+    §003), "none" (not compensable: cannot hold the vehicle)."""
+
+    timestamp_us: int
+    effectiveness: np.ndarray            # (n_a,) the effectiveness analysed
+    dead: np.ndarray                     # (n_a,) bool: effectiveness 0, out of the allocation
+    mode: str
+    hover_ok: bool                       # T = m g with Mx = My = Mz = 0 attainable
+    compensable: bool                    # T = m g with Mx = My = 0 attainable (yaw free)
+    yaw_control: bool                    # False = yaw given up
+    thrust_max_n: float                  # largest T with zero moments
+    thrust_max_yaw_free_n: float         # largest T with Mx = My = 0, Mz free
+    thrust_to_weight: float
+    thrust_to_weight_yaw_free: float
+    margin_nm: np.ndarray                # (3,) symmetric moment margin per axis (others 0)
+    margin_frac: np.ndarray              # (3,) margin_nm / the healthy airframe's
+    margin_rp_yaw_free_nm: np.ndarray    # (3,) roll/pitch margins with yaw free (z: 0)
+    box_frac: float                      # largest box r * healthy margins at T = W / healthy r
+    box_frac_yaw_free: float             # the same for the roll/pitch box, yaw free
+    rp_residual_nm: float                # min max(|Mx|, |My|) at hover, yaw free
+    max_tilt_rad: float                  # acos(W / T_max): tilt the thrust left can carry
+
+
 class LandedState(IntEnum):
     """MAVLink MAV_LANDED_STATE."""
 
@@ -362,6 +392,20 @@ class TaskTiming:
     last_ns: int
     overruns: int
     runs: int
+
+
+class StatusEvent(str):
+    """An event line (commander / FDD ``events``) that carries its MAVLink STATUSTEXT severity
+    (MAV_SEVERITY: 2 CRITICAL, 4 WARNING, 5 NOTICE, 6 INFO). It *is* the str of its text, so
+    every consumer of plain-str events keeps working; a plain str gets its severity from its
+    text (``ftcstack.mavlink.endpoint.event_severity``)."""
+
+    __slots__ = ("severity",)
+
+    def __new__(cls, text: str, severity: int = 6) -> "StatusEvent":
+        obj = super().__new__(cls, text)
+        obj.severity = int(severity)
+        return obj
 
 
 def nan3() -> np.ndarray:

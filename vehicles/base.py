@@ -8,8 +8,9 @@ A plant owns the world's truth. Per autopilot tick the SITL wiring calls::
 ``frame`` a :class:`ftcstack.topics.SensorFrame` with what the sensors measured. ``truth()``
 returns the plant's true state for logs, metrics and tests; it is never handed to the stack.
 
-Faults are injected here (the world breaks) through :meth:`Plant.set_actuator_fault`; the stack
-only ever sees their consequences in the sensors.
+Faults are injected here (the world breaks) through :meth:`Plant.apply_fault` (a
+:class:`vehicles.faults.FaultSpec`, actuators and sensors) or :meth:`Plant.set_actuator_fault`; the
+stack only ever sees their consequences in the sensors.
 
 This module imports nothing of the stack but :mod:`ftcstack.topics`.
 """
@@ -28,19 +29,28 @@ from ftcstack.topics import ActuatorCommand, ActuatorSpec, SensorFrame
 class ActuatorFaultKind(str, Enum):
     """Actuator fault models (REFERENCE §002 failure model)."""
 
-    EFFECTIVENESS = "effectiveness"  #: output scaled by ``value`` in [0, 1] (motor: torque/speed)
-    STUCK = "stuck"                  #: command frozen at ``value`` (in command units)
+    EFFECTIVENESS = "effectiveness"  #: steady output at a given command scaled by ``value`` in
+                                     #: [0, 1]: B_f = B diag(e) (motor: thrust and torque x e)
+    STUCK = "stuck"                  #: command frozen at ``value`` (command units; NaN = the
+                                     #: command at injection)
     OFF = "off"                      #: no output at all (motor stopped)
     PROP_DAMAGE = "prop_damage"      #: rotor spins as commanded but gives ``value`` of its thrust
+    INTERMITTENT = "intermittent"    #: OFF for ``duty_cycle * period_s`` at the start of every
+                                     #: ``period_s`` (phase from ``phase_start_s``), healthy else
 
 
 @dataclass(frozen=True)
 class ActuatorFault:
-    """A fault on actuator ``index`` (0-based; motor number - 1)."""
+    """A fault on actuator ``index`` (0-based; motor number - 1). ``period_s``, ``duty_cycle``
+    and ``phase_start_s`` (plant seconds; NaN = the time of injection) only matter for
+    INTERMITTENT."""
 
     index: int
     kind: ActuatorFaultKind
     value: float = 0.0
+    period_s: float = 1.0
+    duty_cycle: float = 0.5
+    phase_start_s: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -89,6 +99,12 @@ class PlantTruth:
     wind_ned_m_s: np.ndarray
     on_ground: bool
     touchdown_speed_m_s: float      # vertical speed at the last touchdown (NaN = none yet)
+    #: injected truth per actuator: the true thrust effectiveness over this tick (1 healthy,
+    #: e for EFFECTIVENESS, p for PROP_DAMAGE, 0 OFF, INTERMITTENT 0/1 in its off/on phase,
+    #: NaN STUCK: not a multiplicative fault)
+    thrust_effectiveness: np.ndarray = field(default_factory=lambda: np.empty(0))
+    #: injected truth per sensor: names of the sensors with an active fault (e.g. "gyro")
+    sensor_faults: tuple[str, ...] = ()
 
 
 class Plant(abc.ABC):
@@ -109,6 +125,15 @@ class Plant(abc.ABC):
     @abc.abstractmethod
     def set_actuator_fault(self, fault: ActuatorFault | None, index: int | None = None) -> None:
         """Inject ``fault`` (replacing any on that actuator); ``None`` with ``index`` clears it."""
+
+    def apply_fault(self, spec) -> None:
+        """Apply a :class:`vehicles.faults.FaultSpec` now (motor or sensor; the caller does the
+        timing). Plants without a fault model refuse."""
+        raise NotImplementedError(f"{type(self).__name__} has no fault injection")
+
+    def clear_fault(self, target, instance: int = 0) -> None:
+        """Clear the fault of ``target`` (a FaultTarget; motor ``instance``, 0 = all)."""
+        raise NotImplementedError(f"{type(self).__name__} has no fault injection")
 
     @abc.abstractmethod
     def nominal_effectiveness(self) -> np.ndarray:

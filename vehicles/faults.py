@@ -21,6 +21,21 @@ Targets and kinds (``value`` unit in brackets)::
 ``instance``: motor number 1..N of the airframe YAML, 0 = all motors (as PX4); sensors have one
 instance (1).
 
+Compact text form (``ftcstack launch --fault``, :func:`parse_fault`)::
+
+    TARGET[:INSTANCE]:KIND[=VALUE][@START_S][+DURATION_S]
+
+    motor:1:off@10                  motor 1 off at t = 10 s, for good
+    motor:5:effectiveness=0.5@12    motor 5 at 50 % effectiveness from 12 s
+    motor:0:stuck@8                 every motor stuck at its duty of t = 8 s (stuck=0.4: duty 0.4)
+    motor:2:intermittent=1.0,0.3@5  motor 2 off for the first 30 % of every 1 s, from 5 s
+    gyro:bias_step=0,0,0.05@20+5    gyro bias step (FRD, rad/s) from 20 s to 25 s
+    accel:bias_drift=0.01,0,0@10    accel bias growing at 0.01 m/s^2 per s along x
+    gps:loss@30+10 | baro:bias_step=200@15 | mag:off@40 | esc_telemetry:off@0
+
+(no ``@``: at once; no ``+``: until cleared). MAV_CMD_INJECT_FAILURE maps onto FaultSpecs with
+:func:`spec_from_mavlink` (see docs/MAVLINK.md, failure injection).
+
 This module imports nothing of the stack.
 """
 
@@ -109,6 +124,9 @@ class FaultSpec:
             return f"motor: instance must be 0 (all) or a motor number, got {self.instance}"
         if self.kind in (FaultKind.EFFECTIVENESS, FaultKind.PROP_DAMAGE) and not 0.0 <= self.value <= 1.0:
             return f"{self.kind.value}: value must be in [0, 1], got {self.value}"
+        if self.target == FaultTarget.MOTOR and self.kind == FaultKind.STUCK and not (
+                math.isnan(self.value) or 0.0 <= self.value <= 1.0):
+            return f"motor stuck: value (duty) must be in [0, 1] or NaN (the duty at injection), got {self.value}"
         if self.kind == FaultKind.NOISE_BURST and not (math.isfinite(self.value) and self.value >= 1.0):
             return f"noise_burst: value (noise multiplier) must be >= 1, got {self.value}"
         if self.kind in (FaultKind.BIAS_STEP, FaultKind.BIAS_DRIFT) and self.target in (
@@ -130,5 +148,220 @@ class FaultSpec:
     def end_s(self) -> float:
         return self.start_s + self.duration_s
 
+    def describe(self) -> str:
+        """Short human text: 'motor 1 off', 'motor all effectiveness 0.5', 'gyro bias_step
+        (0, 0, 0.05)'."""
+        who = self.target.value
+        if self.target == FaultTarget.MOTOR:
+            who += f" {self.instance or 'all'}"
+        what = self.kind.value
+        if self.kind in (FaultKind.BIAS_STEP, FaultKind.BIAS_DRIFT) and self.target in (
+                FaultTarget.GYRO, FaultTarget.ACCEL):
+            what += " (" + ", ".join(f"{v:g}" for v in self.vector) + ")"
+            if self.kind == FaultKind.BIAS_DRIFT:
+                what += " per s"
+        elif self.kind == FaultKind.INTERMITTENT:
+            what += f" (off {self.duty_cycle:g} of every {self.period_s:g} s)"
+        elif self.kind == FaultKind.STUCK and self.target == FaultTarget.MOTOR:
+            what += " at the present duty" if math.isnan(self.value) else f" at duty {self.value:g}"
+        elif math.isfinite(self.value) and self.kind != FaultKind.STUCK:
+            what += f" {self.value:g}"
+        return f"{who} {what}"
 
-__all__ = ["ALLOWED_KINDS", "FaultKind", "FaultSpec", "FaultTarget"]
+
+# --------------------------------------------------------------------------- text form
+
+
+def _number(text: str, what: str, spec_text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise ValueError(f"bad fault '{spec_text}': {what} '{text}' is not a number") from None
+    if not math.isfinite(v):
+        raise ValueError(f"bad fault '{spec_text}': {what} '{text}' is not finite")
+    return v
+
+
+def parse_fault(text: str) -> FaultSpec:
+    """``TARGET[:INSTANCE]:KIND[=VALUE][@START_S][+DURATION_S]`` -> FaultSpec (module doc).
+    Raises ValueError with a one-line message naming the bad part."""
+    src = text.strip()
+    body, start, dur = src, "", ""
+    if "+" in body:
+        body, dur = body.split("+", 1)
+        if not dur:
+            raise ValueError(f"bad fault '{src}': empty duration after '+'")
+    if "@" in body:
+        body, start = body.split("@", 1)
+        if not start:
+            raise ValueError(f"bad fault '{src}': empty start time after '@'")
+    kind_part, value_text = body, ""
+    if "=" in body:
+        kind_part, value_text = body.split("=", 1)
+    parts = kind_part.split(":")
+    if len(parts) not in (2, 3) or not all(parts):
+        raise ValueError(f"bad fault '{src}': expected TARGET[:INSTANCE]:KIND[=VALUE][@START][+DURATION]")
+    targets = {t.value for t in FaultTarget}
+    if parts[0] not in targets:
+        raise ValueError(f"bad fault '{src}': unknown target '{parts[0]}' (one of: {', '.join(sorted(targets))})")
+    target = FaultTarget(parts[0])
+    if len(parts) == 3:
+        try:
+            instance = int(parts[1])
+        except ValueError:
+            raise ValueError(f"bad fault '{src}': instance '{parts[1]}' is not an integer") from None
+    elif target == FaultTarget.MOTOR:
+        raise ValueError(f"bad fault '{src}': motor needs an instance (motor:N:KIND, 0 = all)")
+    else:
+        instance = 1
+    kinds = {k.value for k in ALLOWED_KINDS[target]}
+    if parts[-1] not in kinds:
+        raise ValueError(f"bad fault '{src}': kind '{parts[-1]}' not supported for {target.value} "
+                         f"(one of: {', '.join(sorted(kinds))})")
+    kind = FaultKind(parts[-1])
+    kw: dict = {}
+    if value_text:
+        nums = [_number(v, "value", src) for v in value_text.split(",")]
+        if kind in (FaultKind.BIAS_STEP, FaultKind.BIAS_DRIFT) and target in (FaultTarget.GYRO, FaultTarget.ACCEL):
+            if len(nums) != 3:
+                raise ValueError(f"bad fault '{src}': value '{value_text}' must be a vector x,y,z")
+            kw["vector"] = tuple(nums)
+        elif kind == FaultKind.INTERMITTENT:
+            if len(nums) > 2:
+                raise ValueError(f"bad fault '{src}': value '{value_text}' must be PERIOD_S[,DUTY_CYCLE]")
+            kw["period_s"] = nums[0]
+            if len(nums) == 2:
+                kw["duty_cycle"] = nums[1]
+        elif len(nums) != 1:
+            raise ValueError(f"bad fault '{src}': value '{value_text}' must be one number")
+        else:
+            kw["value"] = nums[0]
+    elif kind in (FaultKind.EFFECTIVENESS, FaultKind.PROP_DAMAGE, FaultKind.NOISE_BURST,
+                  FaultKind.BIAS_STEP, FaultKind.BIAS_DRIFT):
+        raise ValueError(f"bad fault '{src}': {kind.value} needs a value ({kind.value}=VALUE)")
+    if start:
+        kw["start_s"] = _number(start, "start time", src)
+    if dur:
+        kw["duration_s"] = _number(dur, "duration", src)
+    try:
+        return FaultSpec(target, kind, instance, label=src, **kw)
+    except ValueError as e:
+        raise ValueError(f"bad fault '{src}': {e}") from None
+
+
+# --------------------------------------------------------------------------- MAV_CMD_INJECT_FAILURE
+
+#: MAVLink FAILURE_UNIT values (common.xml) and the targets they map to
+FAILURE_UNIT_TARGETS: dict[int, FaultTarget] = {
+    0: FaultTarget.GYRO,       # FAILURE_UNIT_SENSOR_GYRO
+    1: FaultTarget.ACCEL,      # FAILURE_UNIT_SENSOR_ACCEL
+    2: FaultTarget.MAG,        # FAILURE_UNIT_SENSOR_MAG
+    3: FaultTarget.BARO,       # FAILURE_UNIT_SENSOR_BARO
+    4: FaultTarget.GPS,        # FAILURE_UNIT_SENSOR_GPS
+    101: FaultTarget.MOTOR,    # FAILURE_UNIT_SYSTEM_MOTOR
+}
+#: MAVLink FAILURE_TYPE values
+FAILURE_TYPE_NAMES = {0: "OK", 1: "OFF", 2: "STUCK", 3: "GARBAGE", 4: "WRONG", 5: "SLOW",
+                      6: "DELAYED", 7: "INTERMITTENT"}
+#: GARBAGE on gyro/accel without a (>= 1) param4: the noise multiplier used
+GARBAGE_DEFAULT_NOISE = 10.0
+
+
+class FailureRefused(ValueError):
+    """MAV_CMD_INJECT_FAILURE refused: ``unsupported`` True = MAV_RESULT_UNSUPPORTED, else DENIED."""
+
+    def __init__(self, text: str, unsupported: bool = False) -> None:
+        super().__init__(text)
+        self.unsupported = unsupported
+
+
+def spec_from_mavlink(unit: int, failure_type: int, instance: int, p4: float = math.nan,
+                      p5: float = math.nan, p6: float = math.nan, p7: float = math.nan, *,
+                      n_motors: int, start_s: float = 0.0) -> FaultSpec | None:
+    """MAV_CMD_INJECT_FAILURE (param1 unit, param2 type, param3 instance, param4..7 the
+    ftcstack extension) -> the FaultSpec to inject, or None for FAILURE_TYPE_OK (= clear).
+
+    Standard part as PX4 SITL (SimulatorMavlink / FailureInjector): sensors OFF = no samples
+    (gyro/accel: NaN samples, the IMU clocks the loop), STUCK = the last sample repeated (not
+    GPS); motors OFF, instance 0 = all. Extension (documented in docs/MAVLINK.md):
+
+    * motor STUCK: at the present duty, or at duty param4 when in [0, 1] (0 = unset = present);
+      motor WRONG: effectiveness param4 in [0, 1], or, with param5 = 1, propeller damage
+      (thrust param4 at unchanged speed); motor INTERMITTENT: off for param5 (default 0.5) of
+      every param4 s (default 1 s).
+    * gyro/accel WRONG: bias step (param5, param6, param7) FRD if any is non-zero, else param4
+      on the z axis (rad/s | m/s^2); baro WRONG: bias step param4 Pa.
+    * gyro/accel GARBAGE: noise burst, param4 = noise multiplier (>= 1, default 10). (GPS
+      GARBAGE stays unsupported, as in PX4: a GPS noise burst comes from a scenario or --fault.)
+
+    Raises :class:`FailureRefused` with the reason (out-of-range instance or parameter,
+    unsupported combination)."""
+    target = FAILURE_UNIT_TARGETS.get(int(unit))
+    tname = FAILURE_TYPE_NAMES.get(int(failure_type))
+    if target is None:
+        raise FailureRefused(f"Failure unit {unit} not supported", unsupported=True)
+    if tname is None:
+        raise FailureRefused(f"Failure type {failure_type} unknown")
+    if target == FaultTarget.MOTOR:
+        if not 0 <= instance <= n_motors:
+            raise FailureRefused(f"Failure injection: no motor {instance} (1..{n_motors}, 0 = all)")
+    elif instance not in (0, 1):
+        raise FailureRefused(f"Failure injection: no {target.value} instance {instance} (0 or 1)")
+    else:
+        instance = 1
+    if tname == "OK":
+        return None
+    unset4 = not math.isfinite(p4) or p4 == 0.0
+    kw: dict = dict(instance=instance, start_s=max(0.0, float(start_s)),
+                    label=f"MAV_CMD_INJECT_FAILURE {target.value} {tname}")
+
+    def refuse(why: str = "") -> FailureRefused:
+        return FailureRefused(why or f"Failure type {tname} not supported for {target.value}",
+                              unsupported=not why)
+
+    if target == FaultTarget.MOTOR:
+        if tname == "OFF":
+            return FaultSpec(target, FaultKind.OFF, **kw)
+        if tname == "STUCK":
+            if not unset4 and not 0.0 <= p4 <= 1.0:
+                raise refuse("Failure injection: param4 (stuck duty) must be in [0, 1]")
+            return FaultSpec(target, FaultKind.STUCK, value=math.nan if unset4 else p4, **kw)
+        if tname == "WRONG":
+            if not (math.isfinite(p4) and 0.0 <= p4 <= 1.0):
+                raise refuse("Failure injection: param4 (effectiveness) must be in [0, 1]")
+            kind = FaultKind.PROP_DAMAGE if p5 == 1.0 else FaultKind.EFFECTIVENESS
+            return FaultSpec(target, kind, value=float(p4), **kw)
+        if tname == "INTERMITTENT":
+            period = 1.0 if unset4 else p4
+            duty = 0.5 if (not math.isfinite(p5) or p5 == 0.0) else p5
+            if not (period > 0.0 and 0.0 < duty < 1.0):
+                raise refuse("Failure injection: param4 (period s) > 0 and 0 < param5 (duty cycle) < 1")
+            return FaultSpec(target, FaultKind.INTERMITTENT, period_s=period, duty_cycle=duty, **kw)
+        raise refuse()
+    imu = target in (FaultTarget.GYRO, FaultTarget.ACCEL)
+    if tname == "OFF":
+        kind = {FaultTarget.MAG: FaultKind.OFF, FaultTarget.GPS: FaultKind.LOSS}.get(target, FaultKind.DROPOUT)
+        return FaultSpec(target, kind, **kw)
+    if tname == "STUCK" and target != FaultTarget.GPS:
+        return FaultSpec(target, FaultKind.STUCK, **kw)
+    if tname == "GARBAGE" and imu:
+        mult = GARBAGE_DEFAULT_NOISE if unset4 else p4
+        if not (math.isfinite(mult) and mult >= 1.0):
+            raise refuse("Failure injection: param4 (noise multiplier) must be >= 1")
+        return FaultSpec(target, FaultKind.NOISE_BURST, value=mult, **kw)
+    if tname == "WRONG" and imu:
+        vec = tuple(0.0 if not math.isfinite(v) else float(v) for v in (p5, p6, p7))
+        if not any(vec):
+            if not math.isfinite(p4) or p4 == 0.0:
+                raise refuse("Failure injection: WRONG needs a bias: param4 (z) or param5..7 (x, y, z)")
+            vec = (0.0, 0.0, float(p4))
+        return FaultSpec(target, FaultKind.BIAS_STEP, vector=vec, **kw)
+    if tname == "WRONG" and target == FaultTarget.BARO:
+        if not math.isfinite(p4) or p4 == 0.0:
+            raise refuse("Failure injection: WRONG on baro needs param4 (bias, Pa)")
+        return FaultSpec(target, FaultKind.BIAS_STEP, value=float(p4), **kw)
+    raise refuse()
+
+
+__all__ = ["ALLOWED_KINDS", "FAILURE_TYPE_NAMES", "FAILURE_UNIT_TARGETS", "FailureRefused",
+           "FaultKind", "FaultSpec", "FaultTarget", "parse_fault", "spec_from_mavlink"]

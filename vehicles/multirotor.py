@@ -20,7 +20,7 @@ Rotor i (spin s_i = +1 CCW seen from above -> +Mz in FRD, -1 CW)::
 BLDC motor + ESC (average-voltage model of the PWM inverter), duty ``d`` in [0, duty_max]::
 
     i_i = (V d_i - K_E w_i) / R,        K_E = 60 / (2 pi KV)
-    J_i w_i' = e_i K_E i_i - k_Q w_i^2 - D_f w_i     (e = effectiveness fault factor)
+    J_i w_i' = K_E i_i - k_Q w_i^2 - D_f w_i
     I_batt = sum d_i i_i + I_avionics,  V = V_batt(I_batt)   (solved exactly: V is affine in I)
 
 ``J_i`` is set so the speed time constant linearised at hover equals the (perturbed)
@@ -33,16 +33,25 @@ rotor gyroscopic torques and the spin-up reaction torque (J_i w_i'), blade flapp
 
 Actuator faults (:class:`vehicles.base.ActuatorFault`):
 
-* ``EFFECTIVENESS`` (value e in [0, 1]): the motor converts only ``e`` of its electromagnetic
-  torque ``K_E i`` (a partial motor failure: damaged winding, demagnetised rotor, slipping prop
-  adapter). The current it draws at a given speed is unchanged, so the rotor slows, thrust drops
-  and the ESC telemetry shows a lower speed at a higher current.
-* ``STUCK`` (value = duty): the ESC holds that duty whatever is commanded.
+* ``EFFECTIVENESS`` (value e in [0, 1]): B_f = B diag(e) as in the FTC literature (REFERENCE
+  §004, B_f = B (I - Gamma)): at a given duty the rotor's *steady* thrust and drag torque are e
+  times the healthy ones. Modelled as a degraded ESC/motor that reaches only sqrt(e) of the speed
+  the command would give: once per tick the ESC applies the duty that holds, at steady state,
+  ``w_f = sqrt(e) w_h(d, V)`` (``w_h`` = steady speed of the healthy motor at duty d and voltage
+  V, from the motor equations below), so ``T_f = k_T w_f^2 = e T_h``. The rotor turns slower and
+  draws less current: ESC telemetry shows it. e = 0 leaves the rotor connected at zero duty.
+* ``STUCK`` (value = duty; NaN = the duty commanded at injection): the ESC holds that duty
+  whatever is commanded.
 * ``OFF``: the motor is disconnected (no current, no torque); the rotor spins down by its drag.
+* ``INTERMITTENT``: OFF during the first ``duty_cycle * period_s`` of every ``period_s`` (phase
+  from the injection), healthy otherwise; evaluated per tick.
 * ``PROP_DAMAGE`` (value p): the thrust and the drag (yaw) torque the rotor puts on the body are
   scaled by p, while the motor, its ESC and its load are modelled as before: the rotor keeps the
   commanded speed and current (as behind a speed-governed ESC; the small load change of a real
   damaged blade is neglected), so ESC telemetry cannot see the fault, only the motion can.
+
+``truth().thrust_effectiveness`` is the injected truth per rotor (1, e, p, 0; INTERMITTENT 0/1
+by phase; NaN for STUCK).
 
 Ground (z_ned >= 0): while on the ground the vehicle is held level (yaw kept), z = 0, vz = 0,
 omega = 0; the ground gives the normal force and Coulomb friction (mu = 0.6, sticking below the
@@ -65,9 +74,10 @@ from ftcstack.config import AirframeConfig
 from ftcstack.topics import ActuatorCommand, ActuatorKind, ActuatorSpec, SensorFrame
 from vehicles.base import ActuatorFault, ActuatorFaultKind, Plant, PlantTruth, WorldConfig
 from vehicles.battery import LipoPack
+from vehicles.faults import FaultSpec, FaultTarget
 from vehicles.geodesy import LocalFrame
 from vehicles.sensors import (BaroSensor, EscTelemetrySensor, GpsSensor, ImuSensor, MagSensor,
-                              PowerModuleSensor)
+                              PowerModuleSensor, SensorFault)
 from vehicles.wind import WindField
 
 GROUND_FRICTION_MU = 0.6
@@ -264,6 +274,9 @@ class MultirotorPlant(Plant):
             self._w = [float(v) for v in np.broadcast_to(initial_rotor_speed_rad_s, (n,))]
         self._duty = [0.0] * n
         self._conn = [False] * n
+        self._last_cmd = [float("nan")] * n
+        self._eff_true = np.ones(n)
+        self._esc_off = False
         self._volts = self.battery.terminal_voltage(self._i_avionics)
         self._i_batt = self._i_avionics
         self._accel_ned = (0.0, 0.0, 0.0)
@@ -342,7 +355,8 @@ class MultirotorPlant(Plant):
 
     def set_actuator_fault(self, fault: ActuatorFault | None, index: int | None = None) -> None:
         """Inject ``fault`` on ``fault.index`` (replacing any there); ``None`` + ``index``
-        clears that actuator's fault."""
+        clears that actuator's fault. A STUCK value of NaN freezes the duty commanded at the
+        last step; an INTERMITTENT phase_start_s of NaN starts the phase now."""
         if fault is None:
             if index is None:
                 raise ValueError("set_actuator_fault(None, index): index required")
@@ -350,14 +364,89 @@ class MultirotorPlant(Plant):
             self._faults.pop(int(index), None)
         else:
             self._check_index(fault.index)
+            i = int(fault.index)
             kind = ActuatorFaultKind(fault.kind)
             v = float(fault.value)
+            period, dc, phase = float(fault.period_s), float(fault.duty_cycle), float(fault.phase_start_s)
             if kind in (ActuatorFaultKind.EFFECTIVENESS, ActuatorFaultKind.PROP_DAMAGE) and not 0.0 <= v <= 1.0:
                 raise ValueError(f"{kind.value} fault value must be in [0, 1], got {v}")
-            if kind == ActuatorFaultKind.STUCK and not math.isfinite(v):
-                raise ValueError(f"stuck fault value must be a finite duty, got {v}")
-            self._faults[int(fault.index)] = ActuatorFault(int(fault.index), kind, v)
+            if kind == ActuatorFaultKind.STUCK:
+                if math.isnan(v):
+                    last = self._last_cmd[i]
+                    v = last if last == last else 0.0
+                if not math.isfinite(v):
+                    raise ValueError(f"stuck fault value must be a finite duty, got {v}")
+            if kind == ActuatorFaultKind.INTERMITTENT:
+                if not (math.isfinite(period) and period > 0.0 and 0.0 < dc < 1.0):
+                    raise ValueError(f"intermittent fault: period_s > 0 and 0 < duty_cycle < 1, "
+                                     f"got {period}, {dc}")
+                if math.isnan(phase):
+                    phase = self._t_us * 1e-6
+            self._faults[i] = ActuatorFault(i, kind, v, period, dc, phase)
         self._rebuild_rotor_tables()
+        self._eff_true = self._thrust_effectiveness()
+
+    def _thrust_effectiveness(self) -> np.ndarray:
+        """Injected truth per rotor: 1 healthy, e, p, 0 off, INTERMITTENT 0/1 by its phase at
+        the start of the present tick, NaN stuck."""
+        eff = np.ones(self.n_rotors)
+        for i, f in self._faults.items():
+            k = f.kind
+            if k in (ActuatorFaultKind.EFFECTIVENESS, ActuatorFaultKind.PROP_DAMAGE):
+                eff[i] = f.value
+            elif k == ActuatorFaultKind.OFF:
+                eff[i] = 0.0
+            elif k == ActuatorFaultKind.STUCK:
+                eff[i] = np.nan
+            elif k == ActuatorFaultKind.INTERMITTENT:
+                t_s = self._t_us * 1e-6
+                on = ((t_s - f.phase_start_s) % f.period_s) >= f.duty_cycle * f.period_s - 1e-9
+                eff[i] = 1.0 if on else 0.0
+        return eff
+
+    def apply_fault(self, spec: FaultSpec) -> None:
+        """Apply ``spec`` now (its timing is the caller's: ``SitlVehicle.inject``). Motor
+        instance 0 = every motor; a sensor fault replaces the sensor's previous one."""
+        t = spec.target
+        if t == FaultTarget.MOTOR:
+            for i in self._motor_indices(spec.instance):
+                self.set_actuator_fault(ActuatorFault(i, ActuatorFaultKind(spec.kind.value),
+                                                      float(spec.value), float(spec.period_s),
+                                                      float(spec.duty_cycle)))
+        elif t == FaultTarget.ESC_TELEMETRY:
+            self._esc_off = True
+        else:
+            sf = SensorFault(spec.kind, self._t_us * 1e-6, float(spec.value),
+                             tuple(float(v) for v in spec.vector))
+            if t in (FaultTarget.GYRO, FaultTarget.ACCEL):
+                self.imu.set_fault(t.value, sf)
+            else:
+                getattr(self, t.value).set_fault(sf)
+
+    def clear_fault(self, target: FaultTarget | str, instance: int = 0) -> None:
+        """Clear the fault of ``target`` (motor ``instance``, 0 = every motor)."""
+        t = FaultTarget(target)
+        if t == FaultTarget.MOTOR:
+            for i in self._motor_indices(instance):
+                self.set_actuator_fault(None, i)
+        elif t == FaultTarget.ESC_TELEMETRY:
+            self._esc_off = False
+        elif t in (FaultTarget.GYRO, FaultTarget.ACCEL):
+            self.imu.set_fault(t.value, None)
+        else:
+            getattr(self, t.value).set_fault(None)
+
+    def _motor_indices(self, instance: int) -> list[int]:
+        if not 0 <= int(instance) <= self.n_rotors:
+            raise ValueError(f"no motor {instance} (1..{self.n_rotors}, 0 = all)")
+        return list(range(self.n_rotors)) if int(instance) == 0 else [int(instance) - 1]
+
+    def sensor_fault_names(self) -> tuple[str, ...]:
+        """Names of the sensors with an active fault (injected truth), in FaultTarget order."""
+        active = {"gyro": self.imu.gyro_fault, "accel": self.imu.accel_fault,
+                  "gps": self.gps.fault, "baro": self.baro.fault, "mag": self.mag.fault}
+        names = tuple(k for k, f in active.items() if f is not None)
+        return names + (("esc_telemetry",) if self._esc_off else ())
 
     def _check_index(self, index: int) -> None:
         if not 0 <= int(index) < self.n_rotors:
@@ -409,7 +498,11 @@ class MultirotorPlant(Plant):
         n = self.n_rotors
         if len(vals) != n:
             raise ValueError(f"expected {n} actuator commands, got {len(vals)}")
-        dmax = self.true_params.duty_max
+        self._last_cmd = vals
+        p = self.true_params
+        dmax = p.duty_max
+        volts = self._volts
+        t_s = self._t_us * 1e-6
         faults = self._faults
         i_lim, res, ke = self._esc_current_limit_a, self._res, self._ke
         inv_v = 1.0 / self._volts if self._volts > 1e-3 else 1e9
@@ -431,14 +524,22 @@ class MultirotorPlant(Plant):
                         c = False
                     elif kind == ActuatorFaultKind.EFFECTIVENESS:
                         e = f.value
+                    elif kind == ActuatorFaultKind.INTERMITTENT:
+                        if ((t_s - f.phase_start_s) % f.period_s) < f.duty_cycle * f.period_s - 1e-9:
+                            c = False
             if c:
                 d = 0.0 if d < 0.0 else (dmax if d > dmax else d)
+                if e != 1.0:
+                    # degraded ESC/motor: the duty holding w_f = sqrt(e) w_h(d, V) at steady
+                    # state, so the steady thrust and drag torque are e times the healthy ones
+                    w_f = math.sqrt(e) * p.steady_speed(i, d, volts) if volts > 1e-3 else 0.0
+                    d = p.steady_duty(i, w_f, volts) if volts > 1e-3 else 0.0
                 # ESC current limit: the ESC lowers the effective duty so the phase current
                 # (d V - K_E w) / R stays below i_max (voltage of the last substep)
                 d_lim = (i_lim * res + ke * w) * inv_v
                 if d > d_lim:
                     d = d_lim
-                rows.append((a_dr * e * d, b_el * e + b_fr, c_dr, d) + g)
+                rows.append((a_dr * d, b_el + b_fr, c_dr, d) + g)
             else:
                 d = 0.0
                 rows.append((0.0, b_fr, c_dr, 0.0) + g)
@@ -449,6 +550,8 @@ class MultirotorPlant(Plant):
         self._duty = duty
         self._conn = conn
         self._rows = rows
+        if faults:
+            self._eff_true = self._thrust_effectiveness()
         self._s1 = s1
         self._s2 = s2
         # battery: V = v0 - r0 I over this tick (affine in the present current; the OCV moves
@@ -645,6 +748,8 @@ class MultirotorPlant(Plant):
         esc = None
         if self.esc is not None:
             esc = self.esc.sample(t_us, self._w, self.motor_currents_a())
+            if self._esc_off:
+                esc = None                 # sampled (noise stream unchanged) but not reported
         return SensorFrame(timestamp_us=t_us, imu=imu, baro=baro, gps=gps, mag=mag,
                            battery=battery, esc=esc)
 
@@ -669,6 +774,8 @@ class MultirotorPlant(Plant):
             wind_ned_m_s=np.array(self.wind.velocity_ned(t_s)),
             on_ground=self._on_ground,
             touchdown_speed_m_s=self._touchdown_speed,
+            thrust_effectiveness=self._eff_true.copy(),
+            sensor_faults=self.sensor_fault_names(),
         )
 
 

@@ -23,18 +23,34 @@ Figures (rates, densities, accuracies) come from the airframe YAML's ``sensors``
 * ESC telemetry: rotor speed with 1 % noise, battery-side current per ESC (1 % + 0.02 A).
 * Power module: voltage and current with a constant gain error and white noise (see
   :class:`PowerModuleSensor`); no cell taps (cell voltages NaN).
+
+Sensor faults (:class:`SensorFault`, set by the plant from a :class:`vehicles.faults.FaultSpec`)
+act on the finished sample. A faulty sensor draws exactly the random numbers a healthy one
+draws (a dropped sample is computed and discarded), so the generators' streams do not depend on
+faults: with no fault the samples are bit-identical to a sensor without the fault layer, and a
+cleared fault leaves the sensor as if it had never failed. Per kind (t = sample time):
+
+* ``bias_step`` (gyro/accel): ``y + vector``; baro: ``p + value`` (Pa).
+* ``bias_drift`` (gyro/accel): ``y + vector * (t - t_start)``.
+* ``stuck``: the last sample before the fault repeated (new timestamps).
+* ``dropout`` / ``loss`` / ``off``: no sample (GNSS, baro, mag); the IMU, which clocks the loop,
+  still delivers one per tick but with NaN gyro/accel vectors.
+* ``noise_burst``: the white noise times ``value`` (IMU: measurement noise; GNSS: the white
+  position and velocity noise; the reported accuracies unchanged).
 """
 
 from __future__ import annotations
 
 import math
 from collections import deque
+from dataclasses import dataclass
 
 import numpy as np
 
 from ftcstack.config import BaroConfig, GpsConfig, ImuConfig, MagConfig
 from ftcstack.topics import (BaroSample, BatteryReading, EscTelemetry, GpsSample, ImuSample,
                              MagSample)
+from vehicles.faults import FaultKind
 from vehicles.geodesy import LocalFrame
 
 # --------------------------------------------------------------------------- constants
@@ -111,6 +127,42 @@ class _Schedule:
         return True
 
 
+# --------------------------------------------------------------------------- faults
+
+
+@dataclass(frozen=True)
+class SensorFault:
+    """An active sensor fault: ``kind`` since ``start_s`` (sensor-local time, s), magnitude
+    ``value`` (noise multiplier, baro bias Pa) or ``vector`` (FRD bias or bias rate);
+    ``held`` = the sample repeated by a STUCK fault (None: the first sample after injection)."""
+
+    kind: FaultKind
+    start_s: float
+    value: float = math.nan
+    vector: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    held: object = None
+
+
+_NAN3 = (math.nan, math.nan, math.nan)
+
+
+def _fault_vec3(f: SensorFault, out: np.ndarray, held: np.ndarray | None, t_s: float,
+                noise: tuple[float, float, float]) -> np.ndarray:
+    """A 3-vector sample ``out`` under fault ``f``; ``noise`` = the white noise it contains."""
+    k = f.kind
+    if k == FaultKind.BIAS_STEP:
+        return out + np.asarray(f.vector)
+    if k == FaultKind.BIAS_DRIFT:
+        return out + np.asarray(f.vector) * (t_s - f.start_s)
+    if k == FaultKind.STUCK:
+        return out if held is None else held.copy()
+    if k == FaultKind.DROPOUT:
+        return np.array(_NAN3)
+    if k == FaultKind.NOISE_BURST:
+        return out + (f.value - 1.0) * np.asarray(noise)
+    raise ValueError(f"IMU fault kind {k.value} not supported")
+
+
 # --------------------------------------------------------------------------- IMU
 
 
@@ -125,6 +177,22 @@ class ImuSensor:
         self._noise = _NormalBlock(rng, 12)
         self._dt = -1.0
         self._sg = self._sa = self._rg = self._ra = 0.0
+        #: active faults of the gyro / the accelerometer (None = healthy)
+        self.gyro_fault: SensorFault | None = None
+        self.accel_fault: SensorFault | None = None
+        self._last_g: np.ndarray | None = None
+        self._last_a: np.ndarray | None = None
+
+    def set_fault(self, which: str, fault: SensorFault | None) -> None:
+        """Set (or clear with None) the fault of ``which`` = 'gyro' | 'accel'; a STUCK fault
+        holds the last sample delivered."""
+        if which not in ("gyro", "accel"):
+            raise ValueError(f"IMU has no sensor {which!r} (gyro, accel)")
+        if fault is not None and fault.kind == FaultKind.STUCK:
+            last = self._last_g if which == "gyro" else self._last_a
+            fault = SensorFault(fault.kind, fault.start_s, fault.value, fault.vector,
+                                None if last is None else last.copy())
+        setattr(self, f"{which}_fault", fault)
 
     def _set_dt(self, dt_s: float) -> None:
         c = self.cfg
@@ -154,6 +222,20 @@ class ImuSensor:
         ba[0] += ra * n[9]
         ba[1] += ra * n[10]
         ba[2] += ra * n[11]
+        if self.gyro_fault is not None or self.accel_fault is not None:
+            t_s = t_us * 1e-6
+            f = self.gyro_fault
+            if f is not None:
+                if f.kind == FaultKind.STUCK and f.held is None:
+                    self.gyro_fault = f = SensorFault(f.kind, f.start_s, f.value, f.vector, out_g)
+                out_g = _fault_vec3(f, out_g, f.held, t_s, (sg * n[0], sg * n[1], sg * n[2]))
+            f = self.accel_fault
+            if f is not None:
+                if f.kind == FaultKind.STUCK and f.held is None:
+                    self.accel_fault = f = SensorFault(f.kind, f.start_s, f.value, f.vector, out_a)
+                out_a = _fault_vec3(f, out_a, f.held, t_s, (sa * n[3], sa * n[4], sa * n[5]))
+        self._last_g = out_g
+        self._last_a = out_a
         return ImuSample(timestamp_us=t_us, dt_s=dt_s, gyro_frd_rad_s=out_g, accel_frd_m_s2=out_a)
 
 
@@ -169,6 +251,17 @@ class BaroSensor:
         self.bias_pa = float(cfg.bias_pa * rng.standard_normal())
         self._noise = _NormalBlock(rng, 1)
         self.schedule = _Schedule(cfg.rate_hz)
+        self.fault: SensorFault | None = None
+        self._last: BaroSample | None = None
+
+    def set_fault(self, fault: SensorFault | None) -> None:
+        """Set (None: clear) the fault: bias_step (value Pa), stuck (the last sample), dropout."""
+        if fault is not None and fault.kind not in (FaultKind.BIAS_STEP, FaultKind.STUCK,
+                                                    FaultKind.DROPOUT):
+            raise ValueError(f"baro fault kind {fault.kind.value} not supported")
+        if fault is not None and fault.kind == FaultKind.STUCK:
+            fault = SensorFault(fault.kind, fault.start_s, fault.value, fault.vector, self._last)
+        self.fault = fault
 
     def sample(self, t_us: int, alt_amsl_m: float) -> BaroSample:
         p = isa_pressure_pa(alt_amsl_m) + self.bias_pa + self.cfg.noise_pa * self._noise.row()[0]
@@ -176,10 +269,24 @@ class BaroSensor:
                           temperature_degc=isa_temperature_degc(alt_amsl_m))
 
     def poll(self, t_us: int, alt_amsl_m: float) -> BaroSample | None:
-        """A sample if one is due at ``t_us``, else None."""
-        if self.schedule.due(t_us * 1e-6):
-            return self.sample(t_us, alt_amsl_m)
-        return None
+        """A sample if one is due at ``t_us`` (and the sensor is not dropped out), else None."""
+        if not self.schedule.due(t_us * 1e-6):
+            return None
+        s = self.sample(t_us, alt_amsl_m)
+        f = self.fault
+        if f is not None:
+            if f.kind == FaultKind.DROPOUT:
+                return None
+            if f.kind == FaultKind.BIAS_STEP:
+                s = BaroSample(t_us, s.pressure_pa + f.value, s.temperature_degc)
+            elif f.kind == FaultKind.STUCK:
+                if f.held is None:       # no sample before the fault: the first one sticks
+                    self.fault = SensorFault(f.kind, f.start_s, f.value, f.vector, s)
+                else:
+                    h = f.held
+                    s = BaroSample(t_us, h.pressure_pa, h.temperature_degc)
+        self._last = s
+        return s
 
 
 # --------------------------------------------------------------------------- GNSS
@@ -239,6 +346,15 @@ class GpsSensor:
         self._hist: deque[tuple[float, ...]] = deque(maxlen=max(depth, 16))
         self.eph_m = math.hypot(cfg.horizontal_std_m, cfg.white_noise_m)
         self.epv_m = math.hypot(cfg.vertical_std_m, cfg.white_noise_m)
+        self.fault: SensorFault | None = None
+
+    def set_fault(self, fault: SensorFault | None) -> None:
+        """Set (None: clear) the fault: loss / dropout (no fixes), noise_burst (white noise x
+        value; the reported accuracies unchanged)."""
+        if fault is not None and fault.kind not in (FaultKind.LOSS, FaultKind.DROPOUT,
+                                                    FaultKind.NOISE_BURST):
+            raise ValueError(f"gps fault kind {fault.kind.value} not supported")
+        self.fault = fault
 
     def record(self, t_s: float, pos: tuple[float, float, float], vel: tuple[float, float, float]) -> None:
         """Store the true NED position and velocity at ``t_s`` (call once per tick)."""
@@ -273,6 +389,11 @@ class GpsSensor:
         n = self._noise.row()
         wn = cfg.white_noise_m
         vs = cfg.velocity_std_m_s
+        f = self.fault
+        if f is not None:
+            if f.kind in (FaultKind.LOSS, FaultKind.DROPOUT):
+                return None          # the epoch was computed (streams unchanged) and is lost
+            wn, vs = wn * f.value, vs * f.value      # NOISE_BURST
         pn = truth[0] + err[0] + wn * n[0]
         pe = truth[1] + err[1] + wn * n[1]
         pd = truth[2] + err[2] + wn * n[2]
@@ -280,7 +401,7 @@ class GpsSensor:
         vel = np.array((truth[3] + vs * n[3], truth[4] + vs * n[4], truth[5] + vs * n[5]))
         return GpsSample(timestamp_us=t_us, lat_deg=lat, lon_deg=lon, alt_amsl_m=alt,
                          vel_ned_m_s=vel, eph_m=self.eph_m, epv_m=self.epv_m,
-                         speed_accuracy_m_s=vs, fix_type=self.FIX_TYPE,
+                         speed_accuracy_m_s=cfg.velocity_std_m_s, fix_type=self.FIX_TYPE,
                          satellites_used=self.SATELLITES, delay_s=t_s - epoch)
 
 
@@ -296,6 +417,17 @@ class MagSensor:
         self.field_ned_gauss = tuple(float(v) for v in field_ned_gauss)
         self._noise = _NormalBlock(rng, 3)
         self.schedule = _Schedule(cfg.rate_hz)
+        self.fault: SensorFault | None = None
+        self._last: MagSample | None = None
+
+    def set_fault(self, fault: SensorFault | None) -> None:
+        """Set (None: clear) the fault: off / dropout (no samples), stuck (the last sample)."""
+        if fault is not None and fault.kind not in (FaultKind.OFF, FaultKind.DROPOUT,
+                                                    FaultKind.STUCK):
+            raise ValueError(f"mag fault kind {fault.kind.value} not supported")
+        if fault is not None and fault.kind == FaultKind.STUCK:
+            fault = SensorFault(fault.kind, fault.start_s, fault.value, fault.vector, self._last)
+        self.fault = fault
 
     def sample(self, t_us: int, q: tuple[float, float, float, float]) -> MagSample:
         """``q``: true attitude [w, x, y, z] FRD->NED; B_frd = R(q)^T B_ned + noise."""
@@ -318,9 +450,20 @@ class MagSensor:
             r02 * bn + r12 * be + r22 * bd + s * n[2])))
 
     def poll(self, t_us: int, q: tuple[float, float, float, float]) -> MagSample | None:
-        if self.schedule.due(t_us * 1e-6):
-            return self.sample(t_us, q)
-        return None
+        if not self.schedule.due(t_us * 1e-6):
+            return None
+        s = self.sample(t_us, q)
+        f = self.fault
+        if f is not None:
+            if f.kind in (FaultKind.OFF, FaultKind.DROPOUT):
+                return None
+            if f.kind == FaultKind.STUCK:
+                if f.held is None:       # no sample before the fault: the first one sticks
+                    self.fault = SensorFault(f.kind, f.start_s, f.value, f.vector, s)
+                else:
+                    s = MagSample(t_us, f.held.field_frd_gauss.copy())
+        self._last = s
+        return s
 
 
 # --------------------------------------------------------------------------- ESC telemetry
@@ -392,7 +535,7 @@ class PowerModuleSensor:
         return None
 
 
-__all__ = ["ImuSensor", "BaroSensor", "GpsSensor", "GaussMarkov3", "MagSensor",
+__all__ = ["SensorFault", "ImuSensor", "BaroSensor", "GpsSensor", "GaussMarkov3", "MagSensor",
            "EscTelemetrySensor", "PowerModuleSensor", "isa_pressure_pa", "isa_altitude_m",
            "isa_temperature_degc", "EARTH_FIELD_NED_GAUSS", "MAG_DECLINATION_DEG",
            "MAG_INCLINATION_DEG", "MAG_INTENSITY_GAUSS"]

@@ -18,6 +18,7 @@ rotors:
   - {position_frd_m: [-0.1591, -0.1591, -0.03], spin: ccw, lambda0_per_s: 0.9e-5, beta: 0.5}
   - {position_frd_m: [ 0.1591, -0.1591, -0.03], spin: cw,  lambda0_per_s: 0.5e-5, beta: 0.5}
   - {position_frd_m: [-0.1591,  0.1591, -0.03], spin: cw,  lambda0_per_s: 0.5e-5, beta: 0.5}
+reliability: {series: [1, 2, 3, 4]}   # no redundancy: any motor lost fails the system (REFERENCE §003)
 motor:
   kt_n_s2_rad2: 1.42e-5
   kq_nm_s2_rad2: 2.35e-7
@@ -37,7 +38,10 @@ battery:
 drag:
   linear_n_s_m: [0.15, 0.15, 0.20]
   quadratic_n_s2_m2: [0.03, 0.03, 0.06]
-  rotational_nm_s_rad: [0.002, 0.002, 0.003]
+  # z: 0.003 body + 0.0076 rotor drag of the hubs swept round by a yaw rate (each rotor's
+  # linear drag 0.15/4 N s/m times its radius^2 0.225^2, x 4; the plant applies the linear drag
+  # at the CG only): what bounds a relaxed-hover spin to the ~20-25 rad/s real quads show
+  rotational_nm_s_rad: [0.002, 0.002, 0.0106]
 sensors:
   imu:
     rate_hz: 250

@@ -177,6 +177,20 @@ class ControlAllocator:
         self._suppressed = 0
         self.fallback_count = 0
         self._prev_saturated = False
+        #: DFTC direction policy for an unattainable torque (REFERENCE §000; CA_DIR_POLICY, set
+        #: by the autopilot): 0 = the priority levels' per-axis least squares (default),
+        #: 1 = preserve the commanded direction, tau = sigma tau_c, 2 = minimum time,
+        #: tau = sigma (w * tau_c) with w = ``direction_weights`` (from the saturation monitor);
+        #: sigma = min(1, largest attainable at the commanded thrust, an LP). Only the torque
+        #: rows ``direction_axes`` are shaped (roll/pitch by default; yaw is then left to its
+        #: priority level); ``unallocated`` and the limit flags stay relative to the demand.
+        self.direction_policy = 0
+        self.direction_axes: tuple[int, ...] = (0, 1)
+        self.direction_weights: np.ndarray | None = None
+        self.direction_scale = math.nan      # sigma of the last shaped step (NaN = not shaped)
+        self._attainable: dict[tuple[int, ...], object] = {}
+        #: (u_min, u_max) of the last step: with B_eff the attainable set (ftcstack.fdd.saturation)
+        self.last_bounds: tuple[np.ndarray, np.ndarray] | None = None
 
         # constraint vectors: first n_a entries are the simple bounds (on z), then the n_v rows
         m = n_a + n_v
@@ -313,13 +327,28 @@ class ControlAllocator:
         self._bl_v[:] = target
         iterations = 0
         z = None
-        if not self._prev_saturated:
+        self.last_bounds = (u_min, u_max)
+        self.direction_scale = math.nan
+        if not self._prev_saturated or self.direction_policy:
             qp = self._qp_e
             qp.update(bupper=self._bu, blower=self._bl)
             x, _, flag, info = qp.solve()
             iterations = info["iterations"]
             if flag >= _DAQP_OK_MIN:
                 z = x
+        if z is None and self.direction_policy and self.n_v == 4:
+            shaped = self._shape_direction(v, u_min, u_max)
+            if shaped is not None:                 # the torque is not attainable: scaled back
+                np.multiply(shaped[self._order], self._row_scale, out=target)
+                self._bu_v[:] = target
+                self._bl_v[:] = target
+                qp = self._qp_e
+                qp.update(bupper=self._bu, blower=self._bl)
+                x, _, flag, info = qp.solve()
+                iterations += info["iterations"]
+                if flag >= _DAQP_OK_MIN:
+                    z = x
+                    self._prev_saturated = True
         if z is None:
             z, iters, all_met = self._solve_hierarchical(target)
             iterations += iters
@@ -342,6 +371,34 @@ class ControlAllocator:
             now_us, achieved, unallocated, u >= u_max - tol_u, u <= u_min + tol_u,
             unallocated > tol_v, unallocated < -tol_v, ok, self.fallback_count, iterations)
         return ActuatorSetpoint(now_us, u), status
+
+    def _shape_direction(self, v: np.ndarray, u_min: np.ndarray,
+                         u_max: np.ndarray) -> np.ndarray | None:
+        """The demand with its torque rows scaled back into the attainable set along the
+        policy's direction (see ``direction_policy``), or None when the torque is attainable."""
+        from ftcstack.fdd.saturation import AttainableTorque   # the LP (no import cycle)
+        axes = self.direction_axes
+        lp = self._attainable.get(axes)
+        if lp is None:
+            lp = self._attainable[axes] = AttainableTorque(self.n_a, axes)
+        tau = v[list(axes)]
+        if not np.all(np.isfinite(tau)):
+            return None
+        sigma = lp.max_scale(self._b_eff, u_min, u_max, tau, float(v[3]))
+        if sigma >= 1.0:
+            return None                            # attainable (e.g. only yaw was short)
+        d = tau
+        w = self.direction_weights
+        if self.direction_policy == 2 and w is not None and w.shape == (3,):
+            wa = np.clip(w[list(axes)], 0.0, 1.0)
+            if float(wa.max()) > 0.0 and not np.all(wa == wa.max()):
+                d = tau * (wa / float(wa.max()))      # per-axis reweighting, the command's signs
+                sigma = lp.max_scale(self._b_eff, u_min, u_max, d, float(v[3]))
+        sigma = min(sigma, 1.0) * (1.0 - 1e-6)     # strictly inside: the exact QP is feasible
+        self.direction_scale = sigma
+        shaped = v.copy()
+        shaped[list(axes)] = sigma * d
+        return shaped
 
     def _solve_hierarchical(self, target: np.ndarray) -> tuple[np.ndarray | None, int, bool]:
         """Steps 2-3 of the module docstring (bounds and demand already in the buffers).

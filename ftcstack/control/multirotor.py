@@ -184,6 +184,9 @@ class PositionController:
         self.saturated_xy = False
         self.saturated_up = False
         self.saturated_down = False
+        #: DFTC cutback K_eff in (0, 1] (REFERENCE §000): scales the horizontal guidance gains
+        #: (position P and velocity P, xy) after the attitude loop's; set by the autopilot
+        self.cutback = 1.0
 
     @classmethod
     def from_config(cls, airframe: AirframeConfig, *, dt_s: float | None = None,
@@ -201,6 +204,16 @@ class PositionController:
                    thrust_max_n=t_max,
                    dt_s=1.0 / airframe.sensors.imu.rate_hz if dt_s is None else dt_s,
                    gravity_m_s2=gravity_m_s2)
+
+    def set_limits(self, thrust_max_n: float, max_tilt_rad: float) -> None:
+        """New collective-thrust ceiling (N) and tilt limit (rad), e.g. from the post-fault
+        attainable set. The ceiling is kept above the thrust floor, the tilt in (0, pi/2)."""
+        if not (_isfinite(thrust_max_n) and _isfinite(max_tilt_rad)):
+            raise ValueError(f"limits must be finite, got {thrust_max_n}, {max_tilt_rad}")
+        self.thrust_max_n = max(float(thrust_max_n), 1.5 * self.thrust_min_n)
+        self._t_max = self.thrust_max_n / self.mass_kg
+        self.max_tilt_rad = min(max(float(max_tilt_rad), math.radians(5.0)), math.radians(80.0))
+        self.tan_tilt = math.tan(self.max_tilt_rad)
 
     def reset(self, vel_integral_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         """Reset the integrators (e.g. at arming), the yaw hold and the clock."""
@@ -226,6 +239,10 @@ class PositionController:
         svx, svy, svz = sp.vel_ned_m_s.tolist()
         sax, say, saz = sp.accel_ned_m_s2.tolist()
         kpx, kpy, kpz = self.pos_p
+        k_cut = self.cutback
+        if k_cut != 1.0:
+            kpx *= k_cut
+            kpy *= k_cut
 
         # velocity setpoint
         cx, fx, ctl_x = _axis_vel(spx, px, svx, sax, kpx)
@@ -250,6 +267,9 @@ class PositionController:
         saz = saz if _isfinite(saz) else 0.0
         acx = (pid_x.output(ex, ax - sax) if ctl_x else 0.0) + sax
         acy = (pid_y.output(ey, ay - say) if ctl_y else 0.0) + say
+        if k_cut != 1.0:     # velocity P scaled by K_eff (I and D untouched: wind is still held)
+            acx -= (1.0 - k_cut) * pid_x.kp * ex if ctl_x else 0.0
+            acy -= (1.0 - k_cut) * pid_y.kp * ey if ctl_y else 0.0
         iz = pid_z.integral
         acz = (pid_z.output(ez, az - saz) - iz if ctl_z else 0.0) + saz   # without I_z
         # hover thrust learnt by the z integrator: H = m_nom (g - I_z); thrust = H/g (a_sp - g e_z)
@@ -354,6 +374,14 @@ class AttitudeController:
             self.yaw_w = 1.0
             self.gain = (p_r, p_p, p_y)
         self.max_rate = tuple(float(r) for r in max_rate_rad_s)
+        #: DFTC cutback K_eff in (0, 1] (REFERENCE §000): multiplies the P gains; set by the
+        #: autopilot from the saturation monitor
+        self.cutback = 1.0
+        #: yaw given up (attainable set, set by the autopilot): tilt-only (reduced) attitude
+        #: control, yaw weight 0 and no yaw-rate setpoint (PX4's tilt-prioritised control)
+        self.yaw_free = False
+        #: attitude error of the last step, 2 q_e.xyz (rad, FRD; yaw part weighted), for T_min
+        self.error_frd_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @classmethod
     def from_config(cls, airframe: AirframeConfig) -> AttitudeController:
@@ -375,12 +403,16 @@ class AttitudeController:
         mw, _, _, mz = quat.canonical(quat.mul(quat.conj(q_red), qd))
         mw = 1.0 if mw > 1.0 else (-1.0 if mw < -1.0 else mw)
         mz = 1.0 if mz > 1.0 else (-1.0 if mz < -1.0 else mz)
-        yw = self.yaw_w
+        yw = 0.0 if self.yaw_free else self.yaw_w
         qd = quat.mul(q_red, (math.cos(yw * math.acos(mw)), 0.0, 0.0, math.sin(yw * math.asin(mz))))
         _, ex, ey, ez = quat.canonical(quat.mul(quat.conj(q), qd))
         kx, ky, kz = self.gain
-        rx, ry, rz = 2.0 * kx * ex, 2.0 * ky * ey, 2.0 * kz * ez
+        self.error_frd_rad = (2.0 * ex, 2.0 * ey, 2.0 * ez)
+        k_cut = 2.0 * self.cutback
+        rx, ry, rz = k_cut * kx * ex, k_cut * ky * ey, k_cut * kz * ez
         yr = sp.yaw_rate_ff_rad_s
+        if self.yaw_free:
+            rz = yr = 0.0
         if yr != 0.0 and _isfinite(yr):
             zx, zy, zz = quat.ned_z_in_body(q)
             rx += zx * yr
@@ -406,9 +438,17 @@ class RateController:
 
     def __init__(self, *, inertia_kg_m2: tuple[float, float, float],
                  gains: tuple[PidAxisGains, PidAxisGains, PidAxisGains], dt_s: float,
-                 d_cutoff_hz: float = 30.0) -> None:
+                 d_cutoff_hz: float = 30.0, motor_tau_s: float = 0.0) -> None:
         if any(j <= 0.0 for j in inertia_kg_m2):
             raise ValueError(f"inertia must be > 0, got {inertia_kg_m2}")
+        if not (_isfinite(motor_tau_s) and motor_tau_s >= 0.0):
+            raise ValueError(f"motor_tau_s must be finite and >= 0, got {motor_tau_s}")
+        #: nominal motor time constant (s), for the spin phase lead when yaw is given up
+        self.motor_tau_s = float(motor_tau_s)
+        #: yaw given up (attainable set): no yaw torque demanded, yaw integrator off; with
+        #: ``spin_comp`` the roll/pitch loop compensates the spin r (see set_yaw_free)
+        self.yaw_free = False
+        self.spin_comp = True
         self.jx, self.jy, self.jz = (float(j) for j in inertia_kg_m2)
         self.pid = tuple(Pid.from_gains(g) for g in gains)
         self.dfilt = tuple(DerivativeFilter(d_cutoff_hz) for _ in range(3))
@@ -423,7 +463,32 @@ class RateController:
         g = airframe.gains
         return cls(inertia_kg_m2=airframe.inertia_kg_m2, gains=(g.rate_roll, g.rate_pitch, g.rate_yaw),
                    dt_s=1.0 / airframe.sensors.imu.rate_hz if dt_s is None else dt_s,
-                   d_cutoff_hz=d_cutoff_hz)
+                   d_cutoff_hz=d_cutoff_hz, motor_tau_s=airframe.motor.time_constant_s)
+
+    def set_yaw_free(self, yaw_free: bool, spin_comp: bool | None = None) -> None:
+        """Give yaw up (or take it back): Mz demand 0, yaw integrator reset. With the body
+        spinning at r about z (relaxed hover, REFERENCE §003) and ``spin_comp``, the roll/pitch
+        torque leads the motor lag: a torque fixed in the world turns at -r in the body, and a
+        first-order lag tau shifts it by atan(r tau) and shrinks it by sqrt(1 + (r tau)^2), so
+        M_xy += tau r (My, -Mx), i.e. M + tau dM/dt, the exact inverse of the lag for the
+        turning part (|r tau| <= 2). The spin's kinematic coupling of the body rates (the
+        non-spinning frame sees d/dt W = R_z(psi) (dw_xy + r e_z x w), which turns the rate
+        response by atan(r / p_rate), ~50 deg at 23 rad/s) is cancelled feed-forward on the
+        setpoint, dw_xy += r (sy, -sx); cancelling it on the measured rate (r (q, -p)) measured
+        worse (quad, motor 1 off: tilt diverged at r ~ 12 rad/s, against < 10 deg at 23)."""
+        if yaw_free != self.yaw_free:
+            self.pid[2].reset()
+        self.yaw_free = bool(yaw_free)
+        if spin_comp is not None:
+            self.spin_comp = bool(spin_comp)
+
+    def shift_integral(self, torque_nm: np.ndarray) -> None:
+        """Bumpless re-allocation: for the same demand the mixer now delivers ``torque_nm``
+        (N m, FRD) more than before (the effectiveness it uses changed), torque the rate
+        integrators had been making up for; they give it back: I -= J_nom^-1 dM."""
+        for pid, j, dm in zip(self.pid, (self.jx, self.jy, self.jz), np.asarray(torque_nm)[:3]):
+            if _isfinite(float(dm)):
+                pid.reset(pid.integral - float(dm) / j)
 
     def reset(self) -> None:
         """Zero the integrators and derivative filters, forget the clock."""
@@ -450,6 +515,12 @@ class RateController:
         ux = px.output(ex, fx.update(wx, dt))
         uy = py.output(ey, fy.update(wy, dt))
         uz = pz.output(ez, fz.update(wz, dt))
+        yaw_free = self.yaw_free
+        if yaw_free:
+            uz = ez = 0.0
+            if self.spin_comp:       # the spin's coupling, cancelled on the setpoint
+                ux += wz * sy
+                uy -= wz * sx
         if dt > 0.0:
             if limits is None:
                 lpx = lpy = lpz = lnx = lny = lnz = False
@@ -471,4 +542,10 @@ class RateController:
         mx = jx * ux + (wy * hz - wz * hy)
         my = jy * uy + (wz * hx - wx * hz)
         mz = jz * uz + (wx * hy - wy * hx)
+        if yaw_free:
+            mz = 0.0
+            if self.spin_comp and self.motor_tau_s > 0.0:
+                k = wz * self.motor_tau_s
+                k = 2.0 if k > 2.0 else (-2.0 if k < -2.0 else k)
+                mx, my = mx + k * my, my - k * mx
         return VirtualCommand(now_us, np.array([mx, my, mz, sp.thrust_n]))

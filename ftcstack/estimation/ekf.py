@@ -356,6 +356,11 @@ class AttitudePositionEkf:
         self.gps_resets = 0
         self.imu_rejected = 0
         self._now_us = 0
+        # FDD hooks: cumulative attitude correction (NED rotation vector, sum of the dtheta
+        # injected by the updates) and the sensors excluded from fusion
+        self.att_correction_ned_rad = [0.0, 0.0, 0.0]
+        self.excluded: set[str] = set()
+        self.bias_resets = 0
 
     # ------------------------------------------------------------------ public helpers
     @property
@@ -401,6 +406,52 @@ class AttitudePositionEkf:
         """Aligned, origin set, and GPS fused within ``no_aid_timeout_s``."""
         return (self.aligned and self.origin_set and self._last_gps_fuse_us is not None
                 and self._now_us - self._last_gps_fuse_us <= self.no_aid_timeout_s * 1e6)
+
+    # ------------------------------------------------------------------ FDD hooks
+    #: sensors :meth:`exclude` accepts
+    EXCLUDABLE = frozenset({"gps", "baro", "mag"})
+
+    def exclude(self, sensor: str, excluded: bool = True) -> None:
+        """Stop (or resume) fusing ``sensor`` ("gps", "baro", "mag"). An excluded sensor's
+        innovation and test ratio are still computed (so FDD can see it recover); it is
+        neither fused nor used for the persistent-rejection resets."""
+        if sensor not in self.EXCLUDABLE:
+            raise ValueError(f"exclude: unknown sensor {sensor!r} (one of {sorted(self.EXCLUDABLE)})")
+        if excluded:
+            self.excluded.add(sensor)
+        else:
+            self.excluded.discard(sensor)
+
+    def reset_bias(self, sensor: str, bias_frd: np.ndarray | None, std: float,
+                   att_std_rad: float = 0.0) -> None:
+        """Re-estimate an IMU bias after FDD found it changed (``sensor`` "gyro": b_g in rad/s,
+        "accel": b_a in m/s^2): set it (None keeps it), decorrelate it from the other states
+        and give it the 1-sigma ``std`` (clipped to the covariance bounds), so that the filter
+        re-converges in seconds instead of at the bias random walk's pace. ``att_std_rad`` > 0
+        also raises the attitude std to at least that (the error accumulated meanwhile)."""
+        if sensor not in ("gyro", "accel"):
+            raise ValueError(f"reset_bias: sensor must be 'gyro' or 'accel', got {sensor!r}")
+        if not (math.isfinite(std) and std > 0.0):
+            raise ValueError(f"reset_bias: std must be > 0, got {std}")
+        i0, x0 = (_BG, 10) if sensor == "gyro" else (_BA, 13)
+        if bias_frd is not None:
+            b = np.asarray(bias_frd, dtype=float).reshape(-1)
+            if b.shape != (3,) or not np.all(np.isfinite(b)):
+                raise ValueError(f"reset_bias: bias must be 3 finite numbers, got {b}")
+            self._x[x0:x0 + 3] = b.tolist()
+        P = self._P
+        for i in range(i0, i0 + 3):
+            P[i, :] = 0.0
+            P[:, i] = 0.0
+            P[i, i] = std * std
+        if att_std_rad > 0.0:
+            for i in range(_TH, _TH + 3):
+                if P[i, i] < att_std_rad * att_std_rad:
+                    k = att_std_rad / math.sqrt(max(P[i, i], 1e-20))
+                    P[i, :] *= k
+                    P[:, i] *= k
+        self._condition()
+        self.bias_resets += 1
 
     def health(self) -> EkfHealth:
         """Snapshot of the innovation test ratios and counters."""
@@ -686,6 +737,8 @@ class AttitudePositionEkf:
         """x <- x (+) dx: q <- Exp(dtheta) * q, the rest additive; record the p/v correction."""
         x = self._x
         tx, ty, tz = dx[0], dx[1], dx[2]
+        ac = self.att_correction_ned_rad
+        ac[0] += tx; ac[1] += ty; ac[2] += tz
         a2 = tx * tx + ty * ty + tz * tz
         c, s = _exp_coeffs(a2)
         dw, ddx, ddy, ddz = c, tx * s, ty * s, tz * s
@@ -823,6 +876,17 @@ class AttitudePositionEkf:
         d2v = (yvn * (c00 * yvn + c01 * yve + c02 * yvd) + yve * (c01 * yvn + c11 * yve + c12 * yvd)
                + yvd * (c02 * yvn + c12 * yve + c22 * yvd)) / det3
         self.gps_vel_test_ratio = sr = d2v / self._gate_3
+        if "gps" in self.excluded:
+            return False
+        if self._last_gps_fuse_us is not None \
+                and now - self._last_gps_fuse_us > self.no_aid_timeout_s * 1e6:
+            # GPS back after dead reckoning: reset position and velocity to it (PX4 does the
+            # same when aiding resumes), instead of waiting for the rejection timeout
+            self._reset_to_gps(past, (zn, ze), (zvn, zve, zvd), g, reset_vel=True)
+            self._hpos_fail_since_us = None
+            self._vel_fail_since_us = None
+            self._last_gps_fuse_us = now
+            return True
 
         idx: list[int] = []
         y: list[float] = []
@@ -878,6 +942,8 @@ class AttitudePositionEkf:
         P = self._P
         s = float(P[_P + 2, _P + 2]) + sigma * sigma
         self.baro_test_ratio = y * y / s / self._gate_baro
+        if "baro" in self.excluded:
+            return False
         if not self.baro_test_ratio <= 1.0:       # NaN is rejected too
             self.baro_rejected += 1
             now = self._now_us
@@ -925,6 +991,8 @@ class AttitudePositionEkf:
         sigma = max(self.mag_noise_gauss / math.sqrt(mh2), self.mag_heading_noise_floor_rad)
         s = float(h0 * pht[0] + h1 * pht[1] + pht[2]) + sigma * sigma
         self.mag_test_ratio = y * y / s / self._gate_mag
+        if "mag" in self.excluded:
+            return False
         if not self.mag_test_ratio <= 1.0:
             self.mag_rejected += 1
             return False

@@ -1,25 +1,404 @@
-"""Saturation depth (placeholder until the DFTC work lands in this session)."""
+"""Depth of saturation, effective depth, DFTC cutback gain and the minimum-time indicator
+(REFERENCE §000, direct fault-tolerant control by bandwidth cutback, Zhu et al.).
+
+No fault identification here: the loss of authority is *inferred from saturation*.
+
+* Attainable torque along a direction (:class:`AttainableTorque`), from the mixer's current
+  B_eff = B diag(effectiveness) and the rotor bounds::
+
+      s*(d) = max s   s.t.  B_tau u = s d,  u_min <= u <= u_max  [, b_T u = T_c]   (LP, DAQP)
+
+  ``B_tau`` are the roll/pitch rows (``FD_SAT_AXES`` = 0, default: yaw is free, as the
+  allocator's priorities roll/pitch > thrust > yaw give it up first) or roll/pitch/yaw (= 1).
+  The thrust is free by default (``FD_SAT_THR`` = 0): the allocator meets a roll/pitch demand
+  by moving the collective thrust, so that is the attitude loop's real authority; with
+  ``FD_SAT_THR`` = 1 the torque is taken at the commanded collective thrust T_c (clipped into
+  [b_T u_min, b_T u_max]), which reads a thrust demand beyond the torque-free range as a
+  deep saturation.
+* Depth a(t) = |tau_c| / s*(tau_c / |tau_c|), capped at ``FD_SAT_AMAX``; a <= 1 = attainable.
+* Effective depth over the moving window T = ``FD_SAT_WIN``:
+  a_eff(t) = (1/T) int_{t-T}^{t} kappa(a) dtau, kappa(a) = a^r, r = ``FD_SAT_R`` > 1
+  (a ring buffer of kappa dt, samples before the first tick count as 0).
+* Cutback gain K_eff = 1 / a_eff when a_eff > 1 else 1 (floored at ``MC_DFTC_KMIN``); the
+  autopilot scales the attitude P gains and the horizontal guidance (position and velocity P)
+  gains by it when ``MC_DFTC_EN`` = 1.
+* Minimum-time indicator T_min: per axis a double integrator J_i e_i'' = tau_i brought to rest
+  at the target by bang-bang control (:func:`bang_bang_time_s`, with the present rate and
+  different accelerating / braking authority), over a few candidate torque directions (the
+  command's, and J e: every axis arriving together rest-to-rest); T_min = min over the
+  candidates of max over the axes. The cheaper candidate weights are handed to the mixer's
+  minimum-time direction policy (``CA_DIR_POLICY`` = 2).
+
+Cost (2 cores, octo, measured by tests/test_dftc.py::test_monitor_cost_per_tick): one LP
+~20-30 us; a(t) is recomputed every ``FD_SAT_DIV`` ticks (default 2: 125 Hz at 250 Hz), T_min
+at 25 Hz (4 LPs) and only when the tracking error or rate is not negligible.
+"""
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+
+import daqp
+import numpy as np
+
+#: torque rows of v = [Mx, My, Mz, T] for FD_SAT_AXES 0 (roll/pitch) and 1 (roll/pitch/yaw)
+SAT_AXES: tuple[tuple[int, ...], ...] = ((0, 1), (0, 1, 2))
+THRUST_ROW = 3
+#: errors below this (rad) and rates below E_TOL * 10 / s count as "at the target" for T_min
+E_TOL_RAD = 0.01
+T_MIN_RATE_HZ = 25.0
 
 
 @dataclass(frozen=True, slots=True)
 class SaturationState:
+    """a(t), a_eff, K_eff (computed; applied only when MC_DFTC_EN = 1) and T_min (s, NaN =
+    not computed: not flying / no tracking information)."""
+
     depth: float
     depth_eff: float
     cutback_gain: float
     min_time_s: float
 
 
+class AttainableTorque:
+    """Largest torque along a direction that the mixer can produce (an LP).
+
+    Variables x = (u, s): maximise s subject to ``B[axes] u - s d = 0``,
+    ``u_min <= u <= u_max``, ``0 <= s <= s_max_nm`` and, with ``at_thrust``, ``B[T] u = T``
+    (the thrust clipped into [b_T u_min, b_T u_max] shrunk by 0.1 %). Without it the thrust is
+    free, as the allocator's priorities (roll/pitch before thrust) make it: a roll/pitch demand
+    that needs another collective thrust is still met, thrust gives way. One DAQP workspace,
+    reused (its active set is the warm start), in DAQP's proximal-point LP mode (H = 0).
+    """
+
+    def __init__(self, n_a: int, axes: Sequence[int] = SAT_AXES[0], at_thrust: bool = False,
+                 s_max_nm: float = 1e3) -> None:
+        if n_a < 1:
+            raise ValueError(f"n_a must be >= 1, got {n_a}")
+        self.n_a = int(n_a)
+        self.axes = tuple(int(a) for a in axes)
+        if not self.axes or any(a not in (0, 1, 2) for a in self.axes):
+            raise ValueError(f"axes must be torque rows of (0, 1, 2), got {axes}")
+        self.at_thrust = bool(at_thrust)
+        k = len(self.axes)
+        n = self.n_a
+        rows = self.axes + ((THRUST_ROW,) if self.at_thrust else ())
+        self._rows = np.array(rows, dtype=np.intp)
+        self._a = np.zeros((len(rows), n + 1))
+        m = n + 1 + len(rows)
+        self._bu = np.zeros(m)
+        self._bl = np.zeros(m)
+        self._bu[n] = float(s_max_nm)
+        sense = np.zeros(m, dtype=np.intc)
+        sense[n + 1:] = 5           # equalities
+        f = np.zeros(n + 1)
+        f[n] = -1.0
+        # placeholder feasible data: B = 0 (torque), 1 (thrust), u in [0, 1], T = n / 2
+        self._bu[:n] = 1.0
+        if self.at_thrust:
+            self._a[k, :n] = 1.0
+            self._bu[-1] = self._bl[-1] = 0.5 * n
+        settings = {"eps_prox": -1.0, "iter_limit": 200}
+        self._qp = daqp.Model()
+        self._qp.settings = settings
+        flag, _ = self._qp.setup(np.zeros((n + 1, n + 1)), f, self._a, self._bu, self._bl, sense)
+        if flag < 0:
+            raise RuntimeError(f"daqp set-up failed (exitflag {flag})")
+        self._qp.settings = settings
+        self.solves = 0
+
+    def max_torque_nm(self, b_eff: np.ndarray, u_min: np.ndarray, u_max: np.ndarray,
+                      direction: np.ndarray, thrust_n: float = math.nan) -> float:
+        """s*(d) for a unit ``direction`` (len(axes),): the attainable torque (N m) along it
+        (at ``thrust_n`` when ``at_thrust``; NaN = mid-range). 0.0 when not even zero torque is
+        attainable (or the solver fails)."""
+        n = self.n_a
+        k = len(self.axes)
+        a = self._a
+        a[:, :n] = b_eff[self._rows]
+        a[:k, n] = -direction
+        self._bu[:n] = u_max
+        self._bl[:n] = u_min
+        if self.at_thrust:
+            t_lo = float(a[k, :n] @ u_min)
+            t_hi = float(a[k, :n] @ u_max)
+            margin = 1e-3 * (t_hi - t_lo)
+            t = thrust_n if math.isfinite(thrust_n) else 0.5 * (t_lo + t_hi)
+            self._bu[-1] = self._bl[-1] = min(max(t, t_lo + margin), t_hi - margin)
+        self._qp.update(A=a, bupper=self._bu, blower=self._bl)
+        x, _, flag, _ = self._qp.solve()
+        self.solves += 1
+        if flag < 1:
+            return 0.0
+        s = float(x[n])
+        return s if s > 0.0 and math.isfinite(s) else 0.0
+
+    def max_scale(self, b_eff: np.ndarray, u_min: np.ndarray, u_max: np.ndarray,
+                  torque: np.ndarray, thrust_n: float = math.nan) -> float:
+        """sigma* = largest sigma with sigma * ``torque`` attainable (inf for a zero torque);
+        a(t) = 1 / sigma*."""
+        norm = float(np.linalg.norm(torque))
+        if not norm > 1e-12 or not math.isfinite(norm):
+            return math.inf
+        return self.max_torque_nm(b_eff, u_min, u_max, torque / norm, thrust_n) / norm
+
+
+def bang_bang_time_s(dist: np.ndarray, vel: np.ndarray, acc: np.ndarray,
+                     brake: np.ndarray) -> np.ndarray:
+    """Minimum time to bring a double integrator to rest at the target, per axis (arrays).
+
+    ``dist`` >= 0 to go, ``vel`` towards the target (negative = moving away), at most ``acc``
+    towards the target and ``brake`` away from it (> 0). Without overshoot
+    (vel^2 / (2 brake) <= dist)::
+
+        v_p = sqrt((dist + vel^2 / (2 acc)) 2 acc brake / (acc + brake)),
+        T = (v_p - vel) / acc + v_p / brake
+
+    otherwise brake to rest (vel / brake) past the target by d' = vel^2 / (2 brake) - dist and
+    come back rest-to-rest, sqrt(2 d' (acc + brake) / (acc brake)). Rest-to-rest with
+    acc = brake = A gives 2 sqrt(dist / A). Zero authority gives inf.
+    """
+    dist = np.asarray(dist, dtype=float)
+    vel = np.asarray(vel, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        acc = np.asarray(acc, dtype=float)
+        brake = np.asarray(brake, dtype=float)
+        both = acc + brake
+        prod = acc * brake
+        stop = np.where(vel > 0.0, vel * vel / (2.0 * brake), 0.0)
+        over = stop > dist
+        vp = np.sqrt(np.maximum(dist + vel * vel / (2.0 * acc), 0.0) * 2.0 * prod / both)
+        t_direct = (vp - vel) / acc + vp / brake
+        back = np.maximum(stop - dist, 0.0)
+        t_over = vel / brake + np.sqrt(2.0 * back * both / prod)
+        t = np.where(over, t_over, t_direct)
+        zero = (dist <= 0.0) & (vel == 0.0)
+        t = np.where(zero, 0.0, t)
+        t = np.where((~zero) & ((acc <= 0.0) | (brake <= 0.0)), np.inf, t)
+    return np.where(np.isnan(t), np.inf, t)
+
+
+class EffectiveDepth:
+    """a_eff(t) = (1/T) int_{t-T}^{t} a^r dtau over a ring buffer of ``n`` samples of
+    kappa(a) dt (T = n * dt_nominal)."""
+
+    def __init__(self, window_s: float, dt_s: float, r: float) -> None:
+        if not (window_s > 0.0 and dt_s > 0.0 and r > 1.0):
+            raise ValueError(f"need window_s > 0, dt_s > 0, r > 1; got {window_s}, {dt_s}, {r}")
+        self.window_s = float(window_s)
+        self.dt_s = float(dt_s)
+        self.r = float(r)
+        self.n = max(1, int(round(window_s / dt_s)))
+        self._buf = np.zeros(self.n)
+        self._i = 0
+        self._sum = 0.0
+
+    def reset(self) -> None:
+        self._buf.fill(0.0)
+        self._i = 0
+        self._sum = 0.0
+
+    def kappa(self, a: float) -> float:
+        """kappa(a) = a^r (class K: kappa(0) = 0, kappa(1) = 1, < a below 1, > a above)."""
+        return a ** self.r if a > 0.0 else 0.0
+
+    def update(self, a: float, dt_s: float | None = None) -> float:
+        """Add a sample of a held for ``dt_s`` (default the nominal dt); returns a_eff."""
+        dt = self.dt_s if dt_s is None else dt_s
+        v = self.kappa(a) * dt
+        i = self._i
+        self._sum += v - self._buf[i]
+        self._buf[i] = v
+        i += 1
+        if i == self.n:
+            i = 0
+            self._sum = float(self._buf.sum())      # no drift of the running sum
+        self._i = i
+        return self.value
+
+    @property
+    def value(self) -> float:
+        return max(0.0, self._sum) / self.window_s
+
+
+def cutback_gain(a_eff: float, k_min: float = 0.0) -> float:
+    """K_eff = 1 / a_eff when a_eff > 1, else 1 (not below ``k_min``)."""
+    k = 1.0 / a_eff if a_eff > 1.0 else 1.0
+    return k if k > k_min else k_min
+
+
 class SaturationMonitor:
-    def __init__(self) -> None:
+    """a(t), a_eff, K_eff and T_min each tick from the stack's own last virtual demand, the
+    mixer's current B_eff and bounds (read from the allocator) and, for T_min, the attitude
+    tracking error and body rate (:meth:`set_tracking`, fed by the autopilot).
+
+    Publishes ``direction_weights`` (per torque axis, for the mixer's minimum-time policy).
+    Parameters are read from ``params`` at each step (so they can change in flight)."""
+
+    def __init__(self, n_a: int, inertia_kg_m2: Sequence[float], tick_hz: float,
+                 params=None, allocator=None) -> None:  # noqa: ANN001
+        self.n_a = int(n_a)
+        self.params = params
+        self.allocator = allocator
+        self.inertia = np.asarray(inertia_kg_m2, dtype=float)
+        if self.inertia.shape != (3,) or not np.all(self.inertia > 0.0):
+            raise ValueError(f"inertia_kg_m2 must be 3 positive numbers, got {inertia_kg_m2}")
+        self.tick_hz = float(tick_hz)
+        self.dt_s = 1.0 / self.tick_hz
         self.events: list[str] = []
+        self._lp: dict[tuple[int, bool], AttainableTorque] = {}
+        self._window: EffectiveDepth | None = None
+        self._tick = 0
+        self._last_us: int | None = None
+        self.depth = 0.0
+        self.depth_eff = 0.0
+        self.gain = 1.0
+        self.min_time_s = math.nan
+        self._tmin_div = max(1, int(round(self.tick_hz / T_MIN_RATE_HZ)))
+        self._err: np.ndarray | None = None
+        self._rate: np.ndarray | None = None
+        #: per-axis weights of the torque command for the minimum-time direction (CA_DIR_POLICY 2)
+        self.direction_weights = np.ones(3)
+        self.state = SaturationState(0.0, 0.0, 1.0, math.nan)
 
     @classmethod
     def from_airframe(cls, airframe, params, allocator) -> "SaturationMonitor":  # noqa: ANN001
-        return cls()
+        return cls(len(airframe.rotors), airframe.inertia_kg_m2, airframe.sensors.imu.rate_hz,
+                   params, allocator)
 
-    def step(self, now_us, virtual_cmd, allocator_status) -> SaturationState:  # noqa: ANN001
-        return SaturationState(0.0, 0.0, 1.0, float("nan"))
+    # ------------------------------------------------------------------ parameters
+    def _p(self, name: str, default: float) -> float:
+        p = self.params
+        return float(p[name]) if p is not None and name in p else default
+
+    def attainable(self, axes_mode: int, at_thrust: bool = False) -> AttainableTorque:
+        """The LP for FD_SAT_AXES ``axes_mode`` (0 roll/pitch, 1 roll/pitch/yaw) and FD_SAT_THR
+        ``at_thrust``, built once."""
+        key = (axes_mode, bool(at_thrust))
+        lp = self._lp.get(key)
+        if lp is None:
+            lp = self._lp[key] = AttainableTorque(self.n_a, SAT_AXES[axes_mode], bool(at_thrust))
+        return lp
+
+    def set_tracking(self, error_frd_rad: Sequence[float] | None,
+                     rate_frd_rad_s: Sequence[float] | None) -> None:
+        """The attitude controller's error (rad, FRD) and the body rate (rad/s) of this tick."""
+        if error_frd_rad is None or rate_frd_rad_s is None:
+            self._err = self._rate = None
+            return
+        self._err = np.asarray(error_frd_rad, dtype=float)
+        self._rate = np.asarray(rate_frd_rad_s, dtype=float)
+
+    def reset(self) -> None:
+        if self._window is not None:
+            self._window.reset()
+        self.depth = self.depth_eff = 0.0
+        self.gain = 1.0
+        self.min_time_s = math.nan
+
+    # ------------------------------------------------------------------ per tick
+    def _bounds(self):  # noqa: ANN202
+        al = self.allocator
+        bounds = getattr(al, "last_bounds", None) if al is not None else None
+        if bounds is None:
+            return None
+        return al.b_effective, bounds[0], bounds[1]
+
+    def step(self, now_us: int, virtual_cmd, allocator_status) -> SaturationState:  # noqa: ANN001
+        """One tick on the last virtual demand and allocator status (None = not flying)."""
+        window_s = self._p("FD_SAT_WIN", 3.0)
+        r = self._p("FD_SAT_R", 2.0)
+        w = self._window
+        if w is None or w.window_s != window_s or w.r != r:
+            w = self._window = EffectiveDepth(window_s, self.dt_s, r)
+        dt = self.dt_s
+        if self._last_us is not None and now_us > self._last_us:
+            dt = min((now_us - self._last_us) * 1e-6, 0.1)
+        self._last_us = now_us
+        tick = self._tick
+        self._tick = tick + 1
+        mode = 1 if self._p("FD_SAT_AXES", 0.0) >= 1.0 else 0
+        flying = virtual_cmd is not None and allocator_status is not None
+        geo = self._bounds() if flying else None
+        if geo is None:
+            self.depth = 0.0
+            self.min_time_s = math.nan
+        else:
+            div = max(1, int(self._p("FD_SAT_DIV", 2.0)))
+            if tick % div == 0:
+                self.depth = self._depth(geo, virtual_cmd.v, mode)
+            if tick % self._tmin_div == 0:
+                self.min_time_s = self._min_time(geo, virtual_cmd.v, mode)
+        self.depth_eff = w.update(self.depth, dt)
+        self.gain = cutback_gain(self.depth_eff, self._p("MC_DFTC_KMIN", 0.2))
+        self.state = SaturationState(self.depth, self.depth_eff, self.gain, self.min_time_s)
+        return self.state
+
+    def _depth(self, geo, v: np.ndarray, mode: int) -> float:  # noqa: ANN001
+        """a = |tau_c| / s*(tau_c direction), capped at FD_SAT_AMAX."""
+        b_eff, u_min, u_max = geo
+        a_max = self._p("FD_SAT_AMAX", 10.0)
+        axes = SAT_AXES[mode]
+        tau = v[list(axes)]
+        norm = float(np.linalg.norm(tau))
+        if not math.isfinite(norm):
+            return a_max
+        if norm < 1e-9:
+            return 0.0
+        s = self.attainable(mode, self._p("FD_SAT_THR", 0.0) >= 1.0).max_torque_nm(b_eff, u_min, u_max, tau / norm, float(v[THRUST_ROW]))
+        if s <= norm / a_max:
+            return a_max
+        return norm / s
+
+    def _min_time(self, geo, v: np.ndarray, mode: int) -> float:  # noqa: ANN001
+        """T_min over the candidate directions (see the module docstring); also sets
+        ``direction_weights`` to the best candidate's."""
+        e, wr = self._err, self._rate
+        if e is None or wr is None:
+            return math.nan
+        axes = list(SAT_AXES[mode])
+        e = e[axes]
+        wr = wr[axes]
+        if not (np.all(np.isfinite(e)) and np.all(np.isfinite(wr))):
+            return math.nan
+        dist = np.maximum(np.abs(e) - E_TOL_RAD, 0.0)
+        sign = np.where(e >= 0.0, 1.0, -1.0)
+        vel = wr * sign                                   # d e/dt = -w: positive = closing
+        if not (np.any(dist > 0.0) or np.any(np.abs(wr) > 10.0 * E_TOL_RAD)):
+            self.direction_weights.fill(1.0)
+            return 0.0
+        b_eff, u_min, u_max = geo
+        j = self.inertia[axes]
+        thrust = float(v[THRUST_ROW])
+        lp = self.attainable(mode, self._p("FD_SAT_THR", 0.0) >= 1.0)
+        tau_c = v[axes]
+        cands = [j * e]
+        if float(np.linalg.norm(tau_c)) > 1e-9:
+            cands.append(tau_c.copy())
+        best = math.inf
+        best_i = 0
+        for i, d in enumerate(cands):
+            n = float(np.linalg.norm(d))
+            if not n > 0.0:
+                continue
+            d = d / n
+            s_pos = lp.max_torque_nm(b_eff, u_min, u_max, d, thrust)
+            s_neg = lp.max_torque_nm(b_eff, u_min, u_max, -d, thrust)
+            mag = np.abs(d) / j
+            same = (d * sign) > 0.0
+            acc = np.where(same, s_pos, s_neg) * mag
+            brake = np.where(same, s_neg, s_pos) * mag
+            t = float(np.max(bang_bang_time_s(dist, vel, acc, brake)))
+            if t < best:
+                best, best_i = t, i
+        # weights for the mixer: the chosen direction relative to the command, per axis
+        wts = np.ones(3)
+        if best_i == 0 and len(cands) > 1:
+            ratio = np.abs(cands[0]) / np.maximum(np.abs(tau_c), 1e-9)
+            top = float(np.max(ratio))
+            if top > 0.0 and math.isfinite(top):
+                wts[axes] = ratio / top
+        self.direction_weights = wts
+        return best

@@ -186,7 +186,7 @@ def _inject_failure(ep: Any, p: list[float]) -> tuple[int, str]:
         return UNSUPPORTED, "Failure injection not available"
     if not all(math.isfinite(x) for x in p[:3]):
         return DENIED, "Failure injection: unit, type and instance must be numbers"
-    return hook(int(p[0]), int(p[1]), int(p[2]), p[3])
+    return hook(int(p[0]), int(p[1]), int(p[2]), p[3], (p[4], p[5], p[6]))
 
 
 def _reboot(ep: Any, p: list[float]) -> tuple[int, str]:

@@ -67,7 +67,36 @@ DEFAULT_STREAMS_HZ: dict[int, float] = {
     M.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
     M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
     291: 2.0, 290: 1.0,   # ESC_STATUS, ESC_INFO (project dialect ftcstack.mavlink.dialect)
+    M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 1.0,   # FDD / reliability numbers (telemetry.named_values)
 }
+
+#: STATUSTEXT severity of an event by its text (lower-case substrings, first match wins), for
+#: events that do not carry their own (an event object with a ``severity`` attribute, e.g.
+#: :class:`ftcstack.topics.StatusEvent`, keeps it): failsafes, kills and "cannot hold" CRITICAL;
+#: a detection, isolation or loss WARNING; an estimate, re-allocation or recovery NOTICE;
+#: everything else INFO.
+SEVERITY_RULES: tuple[tuple[tuple[str, ...], int], ...] = (
+    (("ailsafe", "kill", "cannot hold", "abort", "emergency"), M.MAV_SEVERITY_CRITICAL),
+    (("landing detected", "takeoff detected"), M.MAV_SEVERITY_INFO),
+    (("recovered", "cleared", "regained", "restored"), M.MAV_SEVERITY_NOTICE),
+    (("fault", "detected", "isolated", "lost", "given up", "failed", "breached", "refused",
+      "not compensable", "stuck", "dropout", "relaxed hover", "expected"),
+     M.MAV_SEVERITY_WARNING),
+    (("effectiveness", "re-allocat", "reallocat", "reconfigur", "estimate"),
+     M.MAV_SEVERITY_NOTICE),
+)
+
+
+def event_severity(event: Any) -> int:
+    """MAV_SEVERITY of an event (a str, or an object with ``severity`` and ``str(event)``)."""
+    sev = getattr(event, "severity", None)
+    if isinstance(sev, int) and 0 <= sev <= 7:
+        return sev
+    text = str(event).lower()
+    for needles, severity in SEVERITY_RULES:
+        if any(k in text for k in needles):
+            return severity
+    return M.MAV_SEVERITY_INFO
 
 # SYS_STATUS sensor bits
 SENSOR_BITS = {
@@ -220,10 +249,10 @@ class MavlinkEndpoint:
                 log.warning("MAVLink endpoint %s failed: %s", getattr(part, "__name__", part), err)
 
     def _send_events(self, now_us: int) -> None:
-        for text in self.ap.drain_events():
+        for event in self.ap.drain_events():
+            text = str(event)
             self.vehicle.log.event(now_us * 1e-6, text)
-            self.statustext(text, M.MAV_SEVERITY_CRITICAL if "ailsafe" in text or "kill" in text
-                            else M.MAV_SEVERITY_INFO)
+            self.statustext(text, event_severity(event))
 
     def _send_all_streams(self, now_us: int) -> None:
         for ls in self.links:

@@ -7,7 +7,10 @@ since boot), so rates and latencies measured on them are exact in lockstep and i
 ESC_STATUS / ESC_INFO (not in pymavlink 2.4.50's common dialect) are message objects of the
 project dialect :mod:`ftcstack.mavlink.dialect` (common + those two, as in upstream common.xml);
 the endpoint's common-dialect MAVLink object packs them like any other (a message packs with its
-own CRC_EXTRA). Integer fields are saturated to their wire range and float32 fields that come
+own CRC_EXTRA). Fault reporting (docs/MAVLINK.md "Fault reporting"): the FaultReport sets the
+SYS_STATUS health bits of isolated sensors / motor outputs and ESC_INFO's failure flags and
+online mask; NAMED_VALUE_FLOAT carries the effectiveness, a_eff, K_eff and R_g / R_i / W_u
+numbers (:func:`named_values`). Integer fields are saturated to their wire range and float32 fields that come
 from commanded positions are clamped: an absurd commanded state (a home or setpoint 1e30 m
 away) gives saturated values on the wire, not an exception out of a build or pack.
 """
@@ -22,7 +25,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as M
 
 from ftcstack.mavlink.dialect import ftcstack_v20 as D
-from ftcstack.topics import EscTelemetry, NavState, px4_custom_mode
+from ftcstack.topics import EscTelemetry, FaultReport, NavState, px4_custom_mode
 
 NAN = float("nan")
 I16, U16, I32, U32 = (-32768, 32767), (0, 65535), (-2**31, 2**31 - 1), (0, 2**32 - 1)
@@ -77,8 +80,16 @@ def _heartbeat(ep: Any) -> Any:
                                    px4_custom_mode(nav), status)
 
 
+def fault_report(ep: Any) -> FaultReport | None:
+    """The FDD stage's latest FaultReport (None before the first tick)."""
+    return getattr(ep.ap, "fault_report", None)
+
+
 def sensor_bits(ep: Any) -> tuple[int, int, int]:
-    """SYS_STATUS present / enabled / health from the stack's real state."""
+    """SYS_STATUS present / enabled / health from the stack's real state: a sensor's bit is
+    healthy when ``sensor_health()`` says so and the FDD has not isolated it
+    (``FaultReport.isolated_sensors``); MOTOR_OUTPUTS is unhealthy while any actuator is
+    isolated (``FaultReport.isolated_actuators``)."""
     ap = ep.ap
     b = ep.SENSOR_BITS
     present = (b["gyro"] | b["accel"] | b["mag"] | b["baro"] | b["gps"] | b["rate"] | b["att"]
@@ -87,13 +98,15 @@ def sensor_bits(ep: Any) -> tuple[int, int, int]:
     enabled = present
     health = 0
     h = ap.sensor_health()
+    report = fault_report(ep)
+    isolated = set(report.isolated_sensors) if report is not None else set()
     for name in ("gyro", "accel", "mag", "baro", "gps", "battery"):
-        if h.get(name, False):
+        if h.get(name, False) and name not in isolated:
             health |= b[name]
     est = ap.estimate
     if est is not None and est.valid:
         health |= b["ahrs"] | b["rate"] | b["att"] | b["yaw"] | b["z"] | b["xy"]
-    if h.get("motors", True):
+    if h.get("motors", True) and not (report is not None and report.isolated_actuators):
         health |= b["motors"]
     if not ap.commander.fence_breached:
         health |= b["fence"]
@@ -403,36 +416,119 @@ def _esc_status(ep: Any) -> Any:
     return _one_or_many(msgs)
 
 
+def esc_fault_flags(ep: Any, n: int) -> tuple[list[int], int]:
+    """Per-ESC ESC_FAILURE_* flags from the FDD and the ESC-dead mask.
+
+    ESC_FAILURE_GENERIC for an actuator the FDD isolated (``isolated_actuators``) or flagged
+    from ESC-telemetry evidence (``esc_fault``: commanded vs measured speed/current); ``dead``
+    has bit i set when actuator i is isolated with accepted effectiveness 0 (dropped by the
+    mixer), which ESC_INFO reports offline."""
+    flags = [0] * n
+    dead = 0
+    report = fault_report(ep)
+    if report is None:
+        return flags, dead
+    esc_fault = np.asarray(report.esc_fault, dtype=bool)
+    accepted = np.asarray(report.effectiveness_accepted, dtype=float)
+    for i in report.isolated_actuators:
+        if 0 <= i < n:
+            flags[i] |= D.ESC_FAILURE_GENERIC
+            if i < len(accepted) and accepted[i] <= 0.0:
+                dead |= 1 << i
+    for i in np.flatnonzero(esc_fault[:n]):
+        flags[int(i)] |= D.ESC_FAILURE_GENERIC
+    return flags, dead
+
+
 def _esc_info(ep: Any) -> Any:
     """ESC_INFO per batch of 4: count = motors; info = online bitmask, bit i = ESC i online (a
-    finite report no older than ESC_STALE_US), the same uint8 in every batch as PX4 sends its
-    esc_online_flags; OVER_CURRENT when the reported (battery-side) current exceeds the ESC's
-    phase-current limit motor.esc_current_limit_a (the phase current, >= the battery-side one,
-    then surely does); the ESC model has no error counters or temperature sensor
-    (error_count 0, temperature INT16_MAX = not supplied). counter = reports received: the ESC
-    reports once per control tick, so it is the tick number of the latest report (mod 2^16)."""
+    finite report no older than ESC_STALE_US, and not isolated as dead by the FDD), the same
+    uint8 in every batch as PX4 sends its esc_online_flags; failure_flags: OVER_CURRENT when
+    the reported (battery-side) current exceeds the ESC's phase-current limit
+    motor.esc_current_limit_a (the phase current, >= the battery-side one, then surely does),
+    GENERIC for a motor the FDD isolated or flagged from ESC evidence (:func:`esc_fault_flags`);
+    the ESC model has no error counters or temperature sensor (error_count 0, temperature
+    INT16_MAX = not supplied). counter = reports received: the ESC reports once per control
+    tick, so it is the tick number of the latest report (mod 2^16).
+
+    Without ESC telemetry ESC_INFO is sent only while the FDD flags a motor: info 0 (no ESC
+    reports), counter 0, time_usec = now, failure_flags from the FDD alone."""
     esc = esc_sample(ep)
+    n = ep.ap.n_actuators
+    fdd_flags, dead = esc_fault_flags(ep, n)
     if esc is None:
-        return None
-    w, cur = esc.rotor_speed_rad_s, esc.current_a
-    n = len(w)
+        if not any(fdd_flags):
+            return None
+        stamp, counter, online = ep.now_us, 0, 0
+        cur = np.full(n, np.nan)
+    else:
+        w, cur = esc.rotor_speed_rad_s, esc.current_a
+        n = len(w)
+        fdd_flags = (fdd_flags + [0] * n)[:n]
+        stamp = esc.timestamp_us
+        counter = (esc.timestamp_us // ep.ap.tick_us) & 0xFFFF
+        online = 0
+        for i in range(min(n, 8)):
+            if math.isfinite(float(w[i])) and math.isfinite(float(cur[i])):
+                online |= 1 << i
+        online &= ~dead & 0xFF
     limit = float(ep.ap.airframe.motor.esc_current_limit_a)
-    counter = (esc.timestamp_us // ep.ap.tick_us) & 0xFFFF
-    online = 0
-    for i in range(min(n, 8)):
-        if math.isfinite(float(w[i])) and math.isfinite(float(cur[i])):
-            online |= 1 << i
     msgs = []
     for first in range(0, n, ESC_BATCH):
         flags = [0] * ESC_BATCH
         for k in range(min(ESC_BATCH, n - first)):
             ci = float(cur[first + k])
+            flags[k] = fdd_flags[first + k]
             if math.isfinite(ci) and ci > limit:
                 flags[k] |= D.ESC_FAILURE_OVER_CURRENT
-        msgs.append(D.MAVLink_esc_info_message(first, esc.timestamp_us, counter, min(n, 255),
+        msgs.append(D.MAVLink_esc_info_message(first, stamp, counter, min(n, 255),
                                                D.ESC_CONNECTION_TYPE_DSHOT, online, flags,
                                                [0] * ESC_BATCH, [INT16_MAX] * ESC_BATCH))
     return _one_or_many(msgs)
+
+
+# ------------------------------------------------------------------ FDD / reliability numbers
+#: NAMED_VALUE_FLOAT stream content (names <= 10 chars; n = motor number 1..N)
+NAMED_VALUES_DOC = (
+    ("EFFn", "FaultReport.effectiveness[n-1]: online effectiveness estimate, 0 dead .. 1 healthy"),
+    ("EFAn", "FaultReport.effectiveness_accepted[n-1]: what the mixer uses"),
+    ("AEFF", "FaultReport.saturation_depth_eff: a_eff (REFERENCE 000)"),
+    ("KEFF", "FaultReport.cutback_gain: K_eff"),
+    ("RSTAT", "FaultReport.residual_stat: normalised residual (NIS/dof, ~1 healthy)"),
+    ("RG", "ReliabilityReport.system_reliability: R_g(t)"),
+    ("RGH", "ReliabilityReport.horizon_reliability: R_g at horizon_s"),
+    ("RIn", "ReliabilityReport.reliability[n-1]: R_i(t)"),
+    ("WUn", "ReliabilityReport.weights[n-1]: mixer weight W_u"),
+)
+
+
+def named_values(ep: Any) -> list[tuple[str, float]]:
+    """(name, value) pairs of the NAMED_VALUE_FLOAT stream, in send order (see
+    NAMED_VALUES_DOC); the reliability entries only once a ReliabilityReport exists."""
+    out: list[tuple[str, float]] = []
+    report = fault_report(ep)
+    if report is not None:
+        out += [(f"EFF{i + 1}", float(x)) for i, x in enumerate(report.effectiveness)]
+        out += [(f"EFA{i + 1}", float(x)) for i, x in enumerate(report.effectiveness_accepted)]
+        out += [("AEFF", float(report.saturation_depth_eff)), ("KEFF", float(report.cutback_gain)),
+                ("RSTAT", float(report.residual_stat))]
+    rel = getattr(ep.ap, "reliability_report", None)
+    if rel is not None:
+        out += [("RG", float(rel.system_reliability)), ("RGH", float(rel.horizon_reliability))]
+        out += [(f"RI{i + 1}", float(x)) for i, x in enumerate(rel.reliability)]
+        out += [(f"WU{i + 1}", float(x)) for i, x in enumerate(rel.weights)]
+    return out
+
+
+def _named_value_float(ep: Any) -> Any:
+    """The FDD and reliability numbers as NAMED_VALUE_FLOAT, all names each time the stream is
+    due (one stream item, like the ESC batches), time_boot_ms = the vehicle clock."""
+    values = named_values(ep)
+    if not values:
+        return None
+    t_ms = (ep.now_us // 1000) & 0xFFFFFFFF
+    return _one_or_many([ep.mav.named_value_float_encode(t_ms, name.encode()[:10], _f32(v))
+                         for name, v in values])
 
 
 BUILDERS: dict[int, Callable[[Any], Any]] = {
@@ -458,6 +554,7 @@ BUILDERS: dict[int, Callable[[Any], Any]] = {
     M.MAVLINK_MSG_ID_MISSION_CURRENT: _mission_current,
     D.MAVLINK_MSG_ID_ESC_STATUS: _esc_status,
     D.MAVLINK_MSG_ID_ESC_INFO: _esc_info,
+    M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: _named_value_float,
 }
 
 
