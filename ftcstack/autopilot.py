@@ -204,12 +204,14 @@ class MultirotorAutopilot:
         self.fault_report = report
         self.commander.set_position_lost(now_us, self.fdd.sensors.gps_lost)
         e_new = report.effectiveness_accepted
-        if self.actuator_sp is not None and self._flying and (e_new != self.effectiveness).any():
+        changed = bool((e_new != self.effectiveness).any())
+        if changed and self.actuator_sp is not None and self._flying:
             # bumpless re-allocation: the torque the rate integrators made up for comes back
             u = self.actuator_sp.effort
             self.rate.shift_integral(self.allocator.b_nominal[:3] @ ((self.effectiveness - e_new) * u))
         np.copyto(self.effectiveness, e_new)
-        self._update_attainable(now_us)
+        if changed or self._tick % 250 == 0:     # and once a second for the battery's sag
+            self._update_attainable(now_us)
         self._apply_dftc(now_us, report)
 
     def _apply_dftc(self, now_us: int, report: FaultReport) -> None:

@@ -190,13 +190,15 @@ PARAMS: tuple[Param, ...] = (
        "Actuator FDD: scale of the relative model error (airframe perturbation bounds)"),
     _p("FD_SETTLE_T", "REAL32", 0.3, 0.0, 10.0, "s", "Actuator FDD: estimate settled over this window = accepted"),
     _p("FD_SETTLE_TOL", "REAL32", 0.03, 0.001, 0.5, "", "Actuator FDD: largest change over the settle window"),
-    _p("FD_DEAD_E", "REAL32", 0.12, 0.0, 0.5, "", "Actuator FDD: accepted effectiveness below this = dead (0)"),
+    _p("FD_DEAD_E", "REAL32", 0.2, 0.0, 0.5, "", "Actuator FDD: accepted effectiveness below this = dead (0)"),
     _p("FD_ARM_T", "REAL32", 2.0, 0.0, 30.0, "s", "Actuator FDD: no detection this long after lift-off"),
     _p("FD_MIN_ALT", "REAL32", 1.0, 0.0, 100.0, "m", "Actuator FDD: no detection below this height above home"),
     _p("FD_ISO_TOUT", "REAL32", 1.5, 0.1, 30.0, "s",
        "Actuator FDD: detected but not isolated this long = unexplained, re-adapt"),
     _p("FD_ESC_TOL", "REAL32", 0.2, 0.02, 1.0, "", "Actuator FDD: ESC speed error (fraction) flagged as a fault"),
     _p("FD_ESC_T", "REAL32", 0.06, 0.0, 5.0, "s", "Actuator FDD: ESC speed error this long = ESC fault"),
+    _p("FD_ESC_DEAD_T", "REAL32", 0.2, 0.02, 5.0, "s",
+       "Actuator FDD: ESC reports no current into a slowed motor commanded above idle this long = dead"),
 )
 
 PARAM_BY_NAME: dict[str, Param] = {p.name: p for p in PARAMS}

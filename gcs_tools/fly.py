@@ -13,7 +13,8 @@ altitude above home unless ``--amsl``.
 
 ``square`` = arm, takeoff, hold ``--hold`` s, DO_CHANGE_SPEED, four DO_REPOSITION corners
 (legs north, east, south, west: home + (side, 0), (side, side), (0, side), (0, 0)), each waited
-for from GLOBAL_POSITION_INT, land, wait for the auto-disarm. Times are the vehicle's (``time_boot_ms``); ``--report FILE`` writes them as JSON.
+for from GLOBAL_POSITION_INT (given up when the vehicle disarms or switches to Land or RTL
+on its own), land, wait for the auto-disarm. Times are the vehicle's (``time_boot_ms``); ``--report FILE`` writes them as JSON.
 
 Exit codes: 0 ok, 1 the vehicle refused or failed, 2 usage or connection error.
 """
@@ -27,6 +28,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Callable
 
 from gcs_tools.common import (tool_parser, EXIT_OK, M, Refused, UsageError, Vehicle,
                               local_offset, offset_latlon, open_vehicle, parse_mode, run)
@@ -85,11 +87,19 @@ def takeoff(v: Vehicle, alt_m: float | None = None, wait: bool = True, timeout: 
 
 
 def wait_arrival(v: Vehicle, lat: float, lon: float, alt_rel_m: float, radius_m: float = 0.5,
-                 speed_tol_m_s: float = 0.3, timeout: float = 300.0) -> float:
+                 speed_tol_m_s: float = 0.3, timeout: float = 300.0,
+                 abort: Callable[[], str] | None = None) -> float:
     """Until GLOBAL_POSITION_INT is within ``radius_m`` horizontally (and 1 m vertically, when
     ``alt_rel_m`` is finite) of the target, slower than ``speed_tol_m_s``. Returns the vehicle
-    time of arrival."""
+    time of arrival. ``abort()`` (checked on each position message) returning a reason ends
+    the wait with :class:`Refused`."""
+    why = ""
+
     def arrived(m) -> bool:  # noqa: ANN001
+        nonlocal why
+        why = abort() if abort is not None else ""
+        if why:
+            return True
         n, e = local_offset(lat, lon, m.lat * 1e-7, m.lon * 1e-7)
         if math.hypot(n, e) > radius_m:
             return False
@@ -98,6 +108,8 @@ def wait_arrival(v: Vehicle, lat: float, lon: float, alt_rel_m: float, radius_m:
         return math.sqrt(m.vx ** 2 + m.vy ** 2 + m.vz ** 2) * 1e-2 < speed_tol_m_s
 
     msg = v.wait(arrived, ["GLOBAL_POSITION_INT"], timeout)
+    if why:
+        raise Refused(f"gave up the way to {lat:.7f} {lon:.7f}: {why}")
     if msg is None:
         g = v.last.get("GLOBAL_POSITION_INT")
         where = ""
@@ -182,13 +194,18 @@ class SquareFlight:
 
 def square(v: Vehicle, side_m: float = 10.0, alt_m: float = 10.0, speed_m_s: float = 2.0,
            hold_s: float = 6.0, radius_m: float = 0.5, leg_timeout_s: float | None = None,
-           log=_log) -> SquareFlight:  # noqa: ANN001
+           log=_log, on_leg: Callable[[int, float], None] | None = None) -> SquareFlight:  # noqa: ANN001
     """Arm, take off to ``alt_m``, hold ``hold_s`` (vehicle time), fly the square N, E, S, W
     from home at ``speed_m_s`` by DO_REPOSITION, land, wait for the auto-disarm. Raises
-    :class:`Refused` (with ``.flight`` = what was flown so far) when a step fails."""
+    :class:`Refused` (with ``.flight`` = what was flown so far) when a step fails.
+
+    ``on_leg(k, t0_s)`` is called right after leg ``k``'s (0-based) DO_REPOSITION was accepted
+    (``t0_s`` = vehicle time); it may wait on ``v`` and send commands (e.g. inject a fault
+    mid-leg), then the arrival is waited for as usual; a :class:`Refused` it raises ends the
+    flight like any failed step."""
     f = SquareFlight(side_m, alt_m, speed_m_s)
     try:
-        _square(v, f, hold_s, radius_m, leg_timeout_s, log)
+        _square(v, f, hold_s, radius_m, leg_timeout_s, log, on_leg)
         f.completed = True
     except Refused as err:
         f.failure = str(err)
@@ -197,8 +214,20 @@ def square(v: Vehicle, side_m: float = 10.0, alt_m: float = 10.0, speed_m_s: flo
     return f
 
 
+def _left_the_leg(v: Vehicle) -> str:
+    """Why the vehicle will not finish a go-to on its own (disarmed, or a landing / return
+    mode it switched to, e.g. a failsafe or a degraded landing), with its last STATUSTEXT."""
+    mode = v.mode
+    if v.armed and mode not in ("AUTO.LAND", "AUTO.RTL"):
+        return ""
+    said = v.statustexts[-1][2] if v.statustexts else ""
+    return ("disarmed" if not v.armed else f"the vehicle switched to {mode}") + \
+        (f" (last STATUSTEXT: {said})" if said else "")
+
+
 def _square(v: Vehicle, f: SquareFlight, hold_s: float, radius_m: float,
-            leg_timeout_s: float | None, log) -> None:  # noqa: ANN001
+            leg_timeout_s: float | None, log,  # noqa: ANN001
+            on_leg: Callable[[int, float], None] | None = None) -> None:
     log("waiting for the vehicle to be ready to arm")
     arm(v)
     f.t_armed_s = v.vehicle_time_s
@@ -224,7 +253,10 @@ def _square(v: Vehicle, f: SquareFlight, hold_s: float, radius_m: float,
         end = (f.home_ned_m[0] + qn, f.home_ned_m[1] + qe)
         reposition(v, lat, lon, f.altitude_m)
         t0 = v.vehicle_time_s
-        t1 = wait_arrival(v, lat, lon, f.altitude_m, radius_m, timeout=leg_timeout)
+        if on_leg is not None:
+            on_leg(k, t0)
+        t1 = wait_arrival(v, lat, lon, f.altitude_m, radius_m, timeout=leg_timeout,
+                          abort=lambda: _left_the_leg(v))
         f.legs.append(Leg(t0, t1, prev, end, (lat, lon)))
         log(f"corner {k + 1}/4 ({dn:+g} N, {de:+g} E) reached at t={t1:.2f} s ({t1 - t0:.1f} s)")
         prev = end

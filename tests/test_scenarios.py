@@ -316,4 +316,5 @@ ACCEPTANCE = _acceptance_runs()
 def test_acceptance_scenario(name: str, seed: int) -> None:
     """Issue 4's acceptance points: each scenario's ``expect:`` holds for each listed seed."""
     result = run_scenario(name, seed)
-    assert result.passed, result.summary()
+    if not result.passed:
+        pytest.fail(result.summary(), pytrace=False)

@@ -247,12 +247,19 @@ class AttainableSetMonitor:
         self._u_max_ref = float(np.max(analyzer.u_max))
         self.changed = False
         self.recomputes = 0
+        self._last_in: np.ndarray | None = None
+        self._healthy = True
 
     def update(self, now_us: int, effectiveness: np.ndarray, u_min: np.ndarray,
                u_max: np.ndarray) -> AttainableSet:
         cur = self.current
+        umax = float(u_max.max())
+        if self._last_in is not None and np.array_equal(effectiveness, self._last_in) \
+                and (abs(umax - self._u_max_ref) <= 0.03 * self._u_max_ref or self._healthy):
+            self.changed = False          # the per-tick path: nothing moved
+            return cur
+        self._last_in = np.array(effectiveness, dtype=float)
         e = np.clip(np.nan_to_num(effectiveness, nan=0.0), 0.0, 1.0)
-        umax = float(np.max(u_max))
         moved = float(np.max(np.abs(e - cur.effectiveness))) > self.de_threshold
         died = bool(np.any((e <= 0.0) != cur.dead))
         sag = abs(umax - self._u_max_ref) > 0.03 * self._u_max_ref
@@ -262,6 +269,7 @@ class AttainableSetMonitor:
             self._u_max_ref = umax
             self.changed = True
             self.recomputes += 1
+        self._healthy = bool(np.all(self.current.effectiveness == 1.0))
         return self.current
 
 

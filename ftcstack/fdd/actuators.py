@@ -31,7 +31,14 @@
 
 3. **Effectiveness** e_j = 1 - theta_j with sigma_j; ``effectiveness_accepted`` = the estimate
    once it has settled (max - min over FD_SETTLE_T < FD_SETTLE_TOL, §004 reconfiguration
-   condition), 0 below FD_DEAD_E, 1 for actuators not isolated. A parameter whose actuator is
+   condition), 0 below FD_DEAD_E, 1 for actuators not isolated. A *worsening* fault (a dead
+   rotor free-wheels down over ~1-2 s, so its estimate falls and never settles meanwhile) is
+   accepted at the upper bound that every estimate of the last FD_SETTLE_T/6 supports, once that
+   bound is 2 FD_SETTLE_TOL below the value in use (the mixer never assumes more thrust than the
+   recent evidence allows); at isolation the isolating filter's estimate plus one sigma is
+   accepted this way at once. With ESC telemetry, a motor that draws no current while commanded
+   above idle and turning slower than commanded for FD_ESC_DEAD_T is dead (0) at once. A
+   parameter whose actuator is
    commanded (almost) nothing is unobservable and is held (a dead motor stays latched); an
    isolated actuator whose theta falls back under FD_TH_MIN / 2 for FD_CLR_T (observable only;
    a dropped motor commanded to idle cannot be tested: it stays latched) has recovered.
@@ -77,6 +84,10 @@ def _param(params, name: str, default: float) -> float:  # noqa: ANN001
     return default
 
 
+#: an ESC current below this fraction of the median ESC current counts as "no current"
+FD_ESC_DEAD_FRAC = 0.05
+
+
 class ActuatorFdd:
     """The actuator FDD of one multirotor (see module doc). ``events`` collects STATUSTEXTs."""
 
@@ -103,6 +114,7 @@ class ActuatorFdd:
         self.hover_u_n = airframe.mass_kg * G0 / float(np.sum(self.b[3]))
         self.dt_s = 1.0 / airframe.sensors.imu.rate_hz
         self.has_esc = bool(airframe.sensors.esc_telemetry)
+        self.duty_idle = float(airframe.motor.duty_idle)
 
         # tuning (parameters)
         self.pfa = p("FD_PFA", 1e-6)
@@ -116,12 +128,13 @@ class ActuatorFdd:
         self.th_min = p("FD_TH_MIN", 0.15)
         self.settle_t = p("FD_SETTLE_T", 0.3)
         self.settle_tol = p("FD_SETTLE_TOL", 0.03)
-        self.dead_e = p("FD_DEAD_E", 0.12)
+        self.dead_e = p("FD_DEAD_E", 0.2)
         self.arm_t = p("FD_ARM_T", 2.0)
         self.min_alt = p("FD_MIN_ALT", 1.0)
         self.iso_tout = p("FD_ISO_TOUT", 1.5)
         self.esc_tol = p("FD_ESC_TOL", 0.2)
         self.esc_t = p("FD_ESC_T", 0.06)
+        self.esc_dead_t = p("FD_ESC_DEAD_T", 0.2)
         pert = airframe.perturbation
         rel = p("FD_R_REL", 1.0)
         self.rho = np.array([pert.inertia + pert.kt] * 3 + [pert.mass + pert.kt]) * rel
@@ -157,7 +170,8 @@ class ActuatorFdd:
         self.threshold = chi2_quantile(1.0 - self.pfa, dof) / dof
         self.q_theta = self.th_rw ** 2 * dt
         self.settle_n = max(2, int(round(self.settle_t / dt)))
-        self.a_settle = 1.0 - math.exp(-dt * 3.0 / max(self.settle_t, dt))
+        self.bound_n = max(1, self.settle_n // 6)
+        self.a_settle = 1.0 - math.exp(-dt * 6.0 / max(self.settle_t, dt))
 
     def reset(self) -> None:
         """Forget everything (boot); isolated actuators are cleared too."""
@@ -190,6 +204,7 @@ class ActuatorFdd:
         self.e_hist_fill = np.zeros(n, dtype=int)
         self.recover_s = np.zeros(n)
         self.announced = np.ones(n)
+        self.tracking = np.zeros(n, dtype=bool)
         self.detected = False
         self.group_fault = False
         self.t_over = 0.0
@@ -201,6 +216,8 @@ class ActuatorFdd:
         self.fast_adapt_s = 0.0
         self.w_lag = np.zeros(n)
         self.esc_over = np.zeros(n)
+        self.esc_dead_s = np.zeros(n)
+        self.esc_dead = np.zeros(n, dtype=bool)
         self.esc_under = np.zeros(n)
         self.esc_fault = np.zeros(n, dtype=bool)
         self.esc_seen = np.zeros(n, dtype=bool)
@@ -268,7 +285,7 @@ class ActuatorFdd:
         # ---- ESC evidence (direct)
         if frame.esc is not None and armed:
             self._esc_step(frame.esc.rotor_speed_rad_s, duty, dt,
-                           in_air and self.airborne_s >= self.arm_t)
+                           in_air and self.airborne_s >= self.arm_t, frame.esc.current_a)
         elif frame.esc is None and self.esc_fault.any():
             self.esc_fault[:] = False
 
@@ -307,30 +324,38 @@ class ActuatorFdd:
             k = self.p_d * w
             self.d += k * nu0
             self.p_d *= (1.0 - k)
-        # the single-actuator hypotheses (theta_j), on nu_0 with their own term added back
+        # the single-actuator and sensor hypotheses, on nu_0 (an isolated actuator's own term
+        # added back). While all is quiet they would be restarted every tick: skip them.
         quiet = not over and not self.detected
-        if quiet:
-            self.bank.reset(~iso)
-        self.bank.predict(self.q_theta)
-        active = (self.u_f > 0.3 * self.hover_u_n) & (self.accepted > 0.0)
-        nu = nu0[:, None] + h * np.where(iso, theta, 0.0)
-        nis = self.bank.update(nu, h, w, active)
-        self.stats += a * (0.25 * nis - self.stats)
-        # sensor hypotheses: additive faults on the gyro (torque) / accel (thrust) channels
-        if quiet:
+        if quiet and not iso.any():
+            self.bank.reset()
+            self.stats.fill(self.stat0)
+            self.stat_gyro = self.stat_accel = self.stat0
             self.f_s[:] = 0.0
             self.p_s[:] = 1e3 * self.r0
-        self.p_s += self.r0 * (dt * 50.0)
-        e = nu0 - self.f_s
-        s = s0 + self.p_s
-        ch = e * e / s
-        self.f_s += self.p_s / s * e
-        self.p_s *= s0 / s
-        wn = w * nu0 * nu0
-        self.stat_gyro += a * (0.25 * (ch[0] + ch[1] + ch[2] + wn[3]) - self.stat_gyro)
-        self.stat_accel += a * (0.25 * (wn[0] + wn[1] + wn[2] + ch[3]) - self.stat_accel)
-        if quiet:
-            self.stat_gyro = self.stat_accel = self.stat0
+        else:
+            if quiet:
+                self.bank.reset(~iso)
+            self.bank.predict(self.q_theta)
+            active = (self.u_f > 0.3 * self.hover_u_n) & (self.accepted > 0.0)
+            nu = nu0[:, None] + h * np.where(iso, theta, 0.0)
+            nis = self.bank.update(nu, h, w, active)
+            self.stats += a * (0.25 * nis - self.stats)
+            # sensor hypotheses: additive faults on the gyro (torque) / accel (thrust) channels
+            if quiet:
+                self.f_s[:] = 0.0
+                self.p_s[:] = 1e3 * self.r0
+            self.p_s += self.r0 * (dt * 50.0)
+            e = nu0 - self.f_s
+            s = s0 + self.p_s
+            ch = e * e / s
+            self.f_s += self.p_s / s * e
+            self.p_s *= s0 / s
+            wn = w * nu0 * nu0
+            self.stat_gyro += a * (0.25 * (ch[0] + ch[1] + ch[2] + wn[3]) - self.stat_gyro)
+            self.stat_accel += a * (0.25 * (wn[0] + wn[1] + wn[2] + ch[3]) - self.stat_accel)
+            if quiet:
+                self.stat_gyro = self.stat_accel = self.stat0
         # the actuator-group filter (all theta together), while a fault is pending
         if over or (self.detected and not iso.any()):
             if not self.group_active:
@@ -393,7 +418,14 @@ class ActuatorFdd:
 
     def _isolate(self, j: int) -> None:
         self.isolated[j] = True
-        self.e_hist_fill[j] = 0
+        # the isolating filter's estimate, one sigma on the healthy side, seeds the history: the
+        # worsening-fault rule in _effectiveness accepts it at once (the isolation debounce is
+        # the evidence), and the settle rule refines it
+        e_up = min(1.0, 1.0 - float(self.bank.theta[j]) + math.sqrt(float(self.bank.p[j])))
+        if e_up < self.e_smooth[j]:
+            self.e_smooth[j] = e_up
+            self.e_hist[:, j] = e_up
+        self.e_hist_fill[j] = self.bound_n
         self.recover_s[j] = 0.0
         self.cand, self.t_cand = -1, 0.0
         why = " (ESC telemetry)" if self.esc_fault[j] else ""
@@ -401,6 +433,8 @@ class ActuatorFdd:
         self.events.append(f"motor {j + 1}: isolated{why}, thrust loss {self.bank.theta[j]:.2f}")
 
     def _effectiveness(self, dt: float) -> None:
+        if not self.isolated.any() and not self.detected and self.t_over == 0.0:
+            return
         # settle test on the estimate smoothed over a third of the window (the raw per-tick
         # estimate carries the random-walk noise that lets it follow a step)
         self.e_smooth += self.a_settle * ((1.0 - self.bank.theta) - self.e_smooth)
@@ -413,16 +447,44 @@ class ActuatorFdd:
             return
         spread = self.e_hist.max(axis=0) - self.e_hist.min(axis=0)
         observable = self.u_f > 0.3 * self.hover_u_n
+        m = self.bound_n
+        recent = np.roll(self.e_hist, -self.e_hist_i, axis=0)[-m:]    # the last m estimates
+        upper = recent.max(axis=0)
         for j in np.flatnonzero(self.isolated).tolist():
             latched = self.accepted[j] == 0.0          # dead and dropped: no longer observable
-            if not latched and self.e_hist_fill[j] >= self.settle_n and spread[j] < self.settle_tol \
-                    and observable[j]:
+            if latched:
+                pass
+            elif self.esc_dead[j]:
+                # direct evidence: the ESC reports no current into a motor commanded to turn
+                self.accepted[j] = 0.0
+                self.announced[j] = 0.0
+                self.events.append(f"motor {j + 1}: ESC reports no current, dead: "
+                                   "effectiveness 0.00, re-allocated")
+            elif not observable[j]:
+                pass
+            elif self.e_hist_fill[j] >= self.settle_n and spread[j] < self.settle_tol:
+                # settled (REFERENCE §004 reconfiguration condition): accept the estimate
                 val = float(self.e_smooth[j])
                 val = 0.0 if val < self.dead_e else min(1.0, val)
                 self.accepted[j] = val
+                self.tracking[j] = False
                 if abs(val - self.announced[j]) > 0.05:
                     self.announced[j] = val
                     self.events.append(f"motor {j + 1}: effectiveness {val:.2f}, re-allocated")
+            elif self.e_hist_fill[j] >= m and upper[j] < self.accepted[j] - 2.0 * self.settle_tol:
+                # a worsening fault (e.g. a dead rotor spinning down) never settles while it
+                # worsens: accept the upper bound that every estimate of the last FD_SETTLE_T/3
+                # supports (the mixer never assumes more than the recent evidence allows)
+                val = float(upper[j])
+                val = 0.0 if val < self.dead_e else min(1.0, val)
+                self.accepted[j] = val
+                if not self.tracking[j]:
+                    self.tracking[j] = True
+                    self.events.append(f"motor {j + 1}: effectiveness falling, re-allocating "
+                                       f"at {val:.2f} until it settles")
+                if val == 0.0 and self.announced[j] != 0.0:
+                    self.announced[j] = 0.0
+                    self.events.append(f"motor {j + 1}: effectiveness 0.00, re-allocated")
             # recovery: observable and the loss gone, or latched dead and the ESC agrees again
             back = observable[j] and self.bank.theta[j] < 0.5 * self.th_min
             self.recover_s[j] = self.recover_s[j] + dt if back else 0.0
@@ -434,14 +496,26 @@ class ActuatorFdd:
                 self.esc_seen[j] = False
                 self.events.append(f"motor {j + 1}: recovered, effectiveness 1.00")
 
-    def _esc_step(self, speed: np.ndarray, duty: np.ndarray, dt: float, in_air: bool) -> None:
-        """Measured rotor speed against the nominal motor's at the commanded duty (lagged)."""
+    def _esc_step(self, speed: np.ndarray, duty: np.ndarray, dt: float, in_air: bool,
+                  current_a: np.ndarray | None = None) -> None:
+        """Measured rotor speed against the nominal motor's at the commanded duty (lagged);
+        a motor that draws no current while commanded above idle and turning slower than
+        commanded is disconnected (dead: ``esc_dead``)."""
         dv = np.clip(duty, 0.0, 1.0) * self.volts
         w_exp = 2.0 * dv / (self._wb + np.sqrt(self._wb * self._wb + 4.0 * self._wa * dv))
         self.w_lag += self.a_m * (w_exp - self.w_lag)
         if not in_air:
             self.esc_over[:] = 0.0
+            self.esc_dead_s[:] = 0.0
             return
+        if current_a is not None:
+            cur = np.asarray(current_a, dtype=float)
+            typical = float(np.nanmedian(cur)) if np.isfinite(cur).any() else 0.0
+            slow = speed < (1.0 - self.esc_tol) * self.w_lag
+            no_current = np.isfinite(cur) & (cur < max(0.05, FD_ESC_DEAD_FRAC * typical))
+            dead = slow & no_current & (duty > self.duty_idle + 0.05)
+            self.esc_dead_s = np.where(dead, self.esc_dead_s + dt, 0.0)
+            self.esc_dead = self.esc_dead_s >= self.esc_dead_t
         floor = 0.3 * float(np.max(self.w_lag)) + 1.0
         err = np.abs(speed - self.w_lag) / np.maximum(self.w_lag, floor)
         bad = np.isfinite(err) & (err > self.esc_tol)

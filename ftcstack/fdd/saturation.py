@@ -29,9 +29,11 @@ No fault identification here: the loss of authority is *inferred from saturation
   candidates of max over the axes. The cheaper candidate weights are handed to the mixer's
   minimum-time direction policy (``CA_DIR_POLICY`` = 2).
 
-Cost (2 cores, octo, measured by tests/test_dftc.py::test_monitor_cost_per_tick): one LP
-~20-30 us; a(t) is recomputed every ``FD_SAT_DIV`` ticks (default 2: 125 Hz at 250 Hz), T_min
-at 25 Hz (4 LPs) and only when the tracking error or rate is not negligible.
+Cost (octo, CPU time per call on the 2-core dev box, a loaded machine): one LP ~10 us; a(t)
+is recomputed every ``FD_SAT_DIV`` ticks (default 2: 125 Hz at a 250 Hz loop), T_min at 25 Hz
+(4 LPs) and only when the tracking error or rate is not negligible: the monitor costs ~15 us per
+tick in hover and ~25-30 us in saturated flight (mean). The mixer's direction policies add one
+LP (policy 1) or two (policy 2) on the saturated ticks only.
 """
 
 from __future__ import annotations
@@ -262,6 +264,10 @@ class SaturationMonitor:
         #: per-axis weights of the torque command for the minimum-time direction (CA_DIR_POLICY 2)
         self.direction_weights = np.ones(3)
         self.state = SaturationState(0.0, 0.0, 1.0, math.nan)
+        self._cfg: dict[str, float] = {}
+        self._refresh()
+        if params is not None and hasattr(params, "on_change"):
+            params.on_change(self._refresh)
 
     @classmethod
     def from_airframe(cls, airframe, params, allocator) -> "SaturationMonitor":  # noqa: ANN001
@@ -269,9 +275,16 @@ class SaturationMonitor:
                    params, allocator)
 
     # ------------------------------------------------------------------ parameters
-    def _p(self, name: str, default: float) -> float:
+    _NAMES = ("FD_SAT_WIN", "FD_SAT_R", "FD_SAT_AMAX", "FD_SAT_DIV", "FD_SAT_AXES", "FD_SAT_THR",
+              "MC_DFTC_KMIN")
+
+    def _refresh(self, *_changed) -> None:  # noqa: ANN002
+        """Cache the parameters (re-read when any parameter changes)."""
         p = self.params
-        return float(p[name]) if p is not None and name in p else default
+        self._cfg = {n: float(p[n]) for n in self._NAMES if p is not None and n in p}
+
+    def _p(self, name: str, default: float) -> float:
+        return self._cfg.get(name, default)
 
     def attainable(self, axes_mode: int, at_thrust: bool = False) -> AttainableTorque:
         """The LP for FD_SAT_AXES ``axes_mode`` (0 roll/pitch, 1 roll/pitch/yaw) and FD_SAT_THR

@@ -26,16 +26,24 @@ weight = used less), parameter ``CA_REL_MODE``:
 * 0, unweighted: W_u = I.
 * 1, heuristic (§003): w_i = lambda_i / lambda_max (grows with lambda_i, -> 1 at the largest
   rate), floored at ``CA_REL_W_MIN``: the least reliable actuators carry less.
-* 2, optimal (§003 "choose W_u to maximise R_g(t_m)"): the planned loads
-  u* = argmin ln Q_g(T_h; u) s.t. B_eff diag(T_max) u = v_mean, u_idle <= u <= CA_REL_U_MAX,
-  where v_mean is the mean virtual demand [Mx, My, Mz, T] of the last period, the exposure at
-  the horizon T_h = max(CA_REL_HORIZON, t) is x_i = lambda0_i (T_h + beta_i (int_0^t u_i^2 +
-  u_i^2 (T_h - t))), solved by SLSQP from several starts (the problem is not convex: inside a
-  parallel pair the optimum can be a corner). The allocator is then made to produce u* through
-  W_u alone: with w_i^2 = B_eff[T, i] / (u*_i T_max) the KKT condition of
-  min ||W_u u||^2 s.t. B_eff u = v, W_u^2 u = B_eff^T mu, holds at u* with mu = (0, 0, 0, 1),
-  so u* *is* the allocator's solution at v_mean (tested), and demands around v_mean are spread
-  with the same weights. Re-solved at a low rate (the ``reliability_opt`` task), never per tick.
+* 2, optimal (§003 "choose W_u to maximise R_g(t_m)"), in two stages at a low rate (the
+  ``reliability_opt`` task, never per tick):
+
+  1. :func:`optimal_loads`: the loads u* = argmin ln Q_g(T_h; u) s.t.
+     B_eff diag(T_max) u = v_mean, u_idle <= u <= ``CA_REL_U_MAX``, v_mean the mean virtual
+     demand [Mx, My, Mz, T] of the last period, with the exposure at the horizon
+     T_h = max(``CA_REL_HORIZON``, t): x_i = lambda0_i (T_h + beta_i (int_0^t u_i^2 +
+     u_i^2 (T_h - t))). SLSQP from several starts (not convex: inside a parallel pair the
+     optimum can be a corner). u* becomes weights through the KKT condition of
+     min ||W_u u||^2 s.t. B_eff u = v (W_u^2 u = B_eff^T mu): w_i^2 = B_eff[T, i] / (u*_i T_max)
+     with mu = (0, 0, 0, 1) makes u* the allocator's solution at v_mean (tested).
+  2. :func:`optimal_weights`: §003's explicit form over W_u itself, u = P(W) v =
+     W^-2 B^T (B W^-2 B^T)^-1 v, on the demand's mean *and* second moments C = E[v v^T], so
+     the mean square load m_i = (P C P^T)_ii / T_max^2 counts the spread of the loads that the
+     weights also distribute (in closed loop that spread decides between near-equal plans);
+     analytic gradients, SLSQP from stage 1's weights and the heuristic's (so it is never
+     worse than the heuristic on the model), afterwards warm-started from the weights in use
+     for a few iterations each period. Stage 1 runs again when the live actuators change.
 
   What the model says: in series the more reliable actuators carry more; inside a parallel
   (coaxial) pair the optimum can load the *weaker* motor more (REFERENCE §003's check), because
@@ -577,8 +585,10 @@ class ReliabilityMonitor:
         warm = (self._optimal_target is not None and self._plan_alive is not None
                 and np.array_equal(alive, self._plan_alive))
         if warm:
-            # anytime refinement: a few SLSQP iterations from the weights in use (~2 ms)
-            starts = [self._optimal_target]
+            # anytime refinement: a few SLSQP iterations from the weights in use and from the
+            # heuristic's, on this period's demand statistics (~2 x 2 ms)
+            starts = [self._optimal_target,
+                      heuristic_weights(self.failure_rates(), float(self.params["CA_REL_W_MIN"]))]
             max_iter = 12
         else:
             # first plan, or the live actuators changed: stage 1, the loads for the mean demand
