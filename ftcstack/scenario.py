@@ -69,7 +69,9 @@ Scoring (all from what the stack published, against the injected truth):
   last fault starts, while airborne), each relative to its mean over the second before the
   first fault (this removes the standing estimator offset and tracking bias): altitude and
   horizontal position of the truth from the trajectory setpoint (the hold point or the path),
-  attitude as the roll/pitch change, yaw change; tilt = the largest tilt until the end.
+  attitude as the larger of the roll and pitch changes (``att_dev_deg``; the tilt-vector change
+  hypot(d roll, d pitch) is reported as ``tilt_dev_deg``), yaw change; tilt = the largest tilt
+  until the end.
   Without faults the window runs from the end of the takeoff to the start of the landing.
 """
 
@@ -745,7 +747,7 @@ def deviation_metrics(cols: dict[str, np.ndarray], t0_s: float, t1_s: float,
     if not np.any(base):
         base = win & (t <= t0_s + 0.1)
     res = {"alt_dev_m": math.nan, "pos_dev_m": math.nan, "att_dev_deg": math.nan,
-           "yaw_dev_deg": math.nan, "tilt_max_deg": math.nan}
+           "tilt_dev_deg": math.nan, "yaw_dev_deg": math.nan, "tilt_max_deg": math.nan}
     tilt_rows = (t >= t0_s) & (t <= (t_end_s if t_end_s is not None else t[-1] if len(t) else 0.0)) & air
     if np.any(tilt_rows):
         tilt = np.arccos(np.clip(np.cos(cols["truth.roll_rad"][tilt_rows]) *
@@ -768,7 +770,12 @@ def deviation_metrics(cols: dict[str, np.ndarray], t0_s: float, t1_s: float,
     src = base if np.any(base) else win
     r0, p0 = float(np.mean(r[src])), float(np.mean(p[src]))
     y0 = float(np.angle(np.mean(np.exp(1j * y[src]))))
-    res["att_dev_deg"] = float(np.degrees(np.max(np.hypot(r[win] - r0, p[win] - p0))))
+    # attitude deviation per axis (the larger of |d roll| and |d pitch|, as FTC papers plot
+    # them); the tilt-vector deviation hypot(d roll, d pitch) beside it (reported, ~1.4x more
+    # for a diagonal motor's loss)
+    res["att_dev_deg"] = float(np.degrees(max(np.max(np.abs(r[win] - r0)),
+                                              np.max(np.abs(p[win] - p0)))))
+    res["tilt_dev_deg"] = float(np.degrees(np.max(np.hypot(r[win] - r0, p[win] - p0))))
     res["yaw_dev_deg"] = float(np.degrees(np.max(np.abs(_wrap(y[win] - y0)))))
     return res
 
@@ -962,7 +969,7 @@ class ScenarioResult:
         lines.append(f"  isolated {m['isolated_units'] or 'nothing'}; false alarms {m['false_alarm_count']}")
         lines.append(f"  window {m['window_s'][0]:.1f}-{m['window_s'][1]:.1f} s: altitude dev "
                      f"{_fmt(m['alt_dev_m'])} m, position dev {_fmt(m['pos_dev_m'])} m, attitude dev "
-                     f"{_fmt(m['att_dev_deg'])} deg, yaw dev {_fmt(m['yaw_dev_deg'])} deg, max tilt "
+                     f"{_fmt(m['att_dev_deg'])} deg (tilt vector {_fmt(m.get('tilt_dev_deg', math.nan))} deg), yaw dev {_fmt(m['yaw_dev_deg'])} deg, max tilt "
                      f"{_fmt(m['tilt_max_deg'])} deg")
         lines.append(f"  touchdown {_fmt(m['touchdown_speed_m_s'])} m/s, landed {m['landed']}, "
                      f"plan completed {m['completed']}")
@@ -1069,7 +1076,7 @@ CAMPAIGN_COLUMNS: tuple[tuple[str, str], ...] = (
     ("detect_delay_s", "detection_delay_s"), ("isolate_delay_s", "isolation_delay_s"),
     ("isolation_ok", "isolation_correct"),
     ("est_err", "estimate_error_max"), ("false_alarms", "false_alarm_count"),
-    ("alt_dev_m", "alt_dev_m"), ("pos_dev_m", "pos_dev_m"), ("att_dev_deg", "att_dev_deg"),
+    ("alt_dev_m", "alt_dev_m"), ("pos_dev_m", "pos_dev_m"), ("att_dev_deg", "att_dev_deg"), ("tilt_dev_deg", "tilt_dev_deg"),
     ("tilt_max_deg", "tilt_max_deg"), ("touchdown_m_s", "touchdown_speed_m_s"),
     ("completed", "completed"), ("landed", "landed"), ("failed_checks", "failed_checks"),
     ("wall_s", "wall_time_s"),

@@ -221,6 +221,10 @@ def test_deviation_metrics_known_answer() -> None:
     assert d["att_dev_deg"] == pytest.approx(3.0, abs=1e-6)
     assert d["yaw_dev_deg"] == pytest.approx(10.0, abs=1e-6)
     assert d["tilt_max_deg"] == pytest.approx(3.0, abs=1e-6)
+    cols["truth.pitch_rad"] = np.where(cols["t_s"] < 10.0, 0.0, np.radians(-4.0))
+    d = deviation_metrics(cols, 10.0, 15.0)
+    assert d["att_dev_deg"] == pytest.approx(4.0, abs=1e-6)     # the larger axis
+    assert d["tilt_dev_deg"] == pytest.approx(5.0, abs=1e-3)    # the tilt vector
     cols["sp.pos_d_m"][:] = np.nan                              # free altitude (landing): no figure
     assert math.isnan(deviation_metrics(cols, 10.0, 15.0)["alt_dev_m"])
 

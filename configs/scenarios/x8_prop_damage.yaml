@@ -4,7 +4,7 @@ description: >
   telemetry cannot see it). Detected and isolated to motor 7 within 0.5 s with the
   single-fault bounds, on perturbed plants over 5 seeds (issue 4, acceptance 3).
 # motor 7 (the lower rotor of the front-left arm) is meant to be one not used while tuning the
-# bank (GUESS: the tuning used motors 1 and 5); the lead changes it if the tuning used motor 7.
+# bank (the bank was tuned on motors 1 and 3).
 airframe: octo_x8_coax
 seed: 1
 seeds: [1, 2, 3, 4, 5]

@@ -1,11 +1,11 @@
 name: x8_two_motors_disallowed
 description: >
-  X8 hovering at 10 m loses motors 1 and 5 (5 s apart): a pair the post-fault attainable set
+  X8 hovering at 10 m loses motors 1 and 7 (5 s apart): a pair the post-fault attainable set
   does not allow with full control. Yaw is given up, position held within 2 m, it lands
   (issue 4, acceptance 2).
-# GUESS, to be replaced from ftcstack/allocation/attainable.py: 1 and 5 are the two rotors of
-# the front-right arm (ccw over cw): losing a whole coaxial arm leaves a quadrotor with one arm
-# missing. The plan asks to land after the hold; if the stack lands by itself earlier the hold
+# From ftcstack/allocation/attainable.py pair_table() (tests/test_reallocation.py): losing
+# 1 and 7 (top front-right ccw, bottom front-left ccw) leaves hover possible only with yaw free.
+# The plan asks to land after the hold; if the stack lands by itself earlier the hold
 # step ends there (must_complete is not asked).
 airframe: octo_x8_coax
 seed: 1
@@ -16,9 +16,9 @@ plan:
   - {do: land, timeout_s: 240}
 faults:
   - {target: motor, instance: 1, kind: "off", at_s: 10, relative_to: hover}
-  - {target: motor, instance: 5, kind: "off", at_s: 15, relative_to: hover}
+  - {target: motor, instance: 7, kind: "off", at_s: 15, relative_to: hover}
 expect:
-  isolated_actuators: [1, 5]
+  isolated_actuators: [1, 7]
   max_pos_dev_m: 2.0
   max_tilt_deg: 35.0
   max_touchdown_m_s: 2.0
