@@ -47,6 +47,21 @@ def test_failure_plugin_motor_off_x8_holds_reports_and_lands(vehicles, free_port
     v = vehicles(links=[f"udpout:127.0.0.1:{port}"], speedup=SPEEDUP, airframe="octo_x8_coax")
     m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     m.add_any_connection(f"udpin://0.0.0.0:{port}")
+    try:
+        problems = _fly(m, v)
+    finally:
+        m.destroy()          # as tests/test_mavsdk.py: MAVSDK 4.1 aborts if a System outlives it
+    assert not problems, problems
+
+
+def _fly(m, v) -> list[str]:  # noqa: ANN001
+    try:
+        return _fly_checks(m, v)
+    except Exception as err:  # noqa: BLE001
+        return [f"{type(err).__name__}: {err}"]
+
+
+def _fly_checks(m, v) -> list[str]:  # noqa: ANN001
     drone = m.first_autopilot(10.0)
     assert drone is not None, "first_autopilot() found no vehicle in 10 s"
     assert drone.get_system_id() == v.sysid
@@ -143,4 +158,4 @@ def test_failure_plugin_motor_off_x8_holds_reports_and_lands(vehicles, free_port
             problems.append(f"landed {math.hypot(dn, de):.2f} m away, {p.relative_altitude_m:.2f} m up")
     except AssertionError as err:
         problems.append(f"did not land and disarm: {err}")
-    assert not problems, problems
+    return problems

@@ -331,7 +331,8 @@ def optimal_weights(diagram: Diagram, lambda0: np.ndarray, beta: np.ndarray,
                     b_eff: np.ndarray, thrust_max_n: np.ndarray, v_mean: np.ndarray,
                     v_second: np.ndarray, lo: np.ndarray, hi: np.ndarray, alive: np.ndarray,
                     starts: Sequence[np.ndarray], planning_s: float | None = None,
-                    log_w_span: float = 4.0, max_iter: int = 40) -> WeightPlan:
+                    log_w_span: float = 4.0, max_iter: int = 40,
+                    candidates: Sequence[np.ndarray] = ()) -> WeightPlan:
     """REFERENCE §003's explicit form: choose W_u to maximise R_g(T_h) with
     u = W^-1 (B W^-1)^+ v = P(W) v, P = W^-2 B^T (B W^-2 B^T)^-1, over the demand's statistics.
 
@@ -339,7 +340,10 @@ def optimal_weights(diagram: Diagram, lambda0: np.ndarray, beta: np.ndarray,
     moments of the last period's demand), so the spread of the loads that the weights also
     decide is counted, not only the mean. Variables ln w_i of the live actuators (the first one
     fixed at 0: W_u matters up to scale) within +-``log_w_span``; constraints
-    lo <= P v_mean / T_max <= hi. SLSQP from each of ``starts`` (weight vectors); the best wins.
+    lo <= P v_mean / T_max <= hi. SLSQP from each of ``starts`` (weight vectors); the best of
+    the SLSQP results, the starts themselves and the ``candidates`` (evaluated only, e.g. the
+    unweighted mixer's W_u = I) wins, so the plan is never worse on this objective than any
+    weight set it was offered (a truncated SLSQP run can end above its start).
     """
     alive = np.asarray(alive, dtype=bool)
     idx = np.flatnonzero(alive)
@@ -403,24 +407,45 @@ def optimal_weights(diagram: Diagram, lambda0: np.ndarray, beta: np.ndarray,
     cons = ({"type": "ineq", "fun": margins, "jac": margins_jac},)
     best: tuple[float, np.ndarray] | None = None
     message = "no feasible start"
-    for w0 in starts:
+
+    def offer(theta: np.ndarray, why: str) -> bool:
+        nonlocal best, message
+        if not np.all(np.isfinite(theta)) or float(np.min(margins(theta))) < -1e-6:
+            return False
+        f = objective(theta)[0]
+        if best is None or f < best[0]:
+            best = (f, theta)
+            message = why
+        return True
+
+    def to_theta(w0: np.ndarray) -> np.ndarray:
         lw = np.log(np.asarray(w0, dtype=float)[idx])
-        theta0 = np.clip(lw[1:] - lw[0], -span, span)
+        return np.clip(lw[1:] - lw[0], -span, span)
+
+    for w0 in candidates:
+        try:
+            offer(to_theta(w0), "offered candidate kept")
+        except (np.linalg.LinAlgError, ValueError):
+            continue
+    for w0 in starts:
+        theta0 = to_theta(w0)
+        try:
+            offer(theta0, "start kept")
+        except (np.linalg.LinAlgError, ValueError):
+            pass
         try:
             res = minimize(objective, theta0, jac=True, method="SLSQP", bounds=bounds,
                            constraints=cons,
                            options={"maxiter": int(max_iter), "ftol": 1e-11})
         except (np.linalg.LinAlgError, ValueError) as err:
-            message = f"SLSQP: {err}"
+            message = f"SLSQP: {err}" if best is None else message
             continue
         theta = np.clip(res.x, -span, span)
-        if not np.all(np.isfinite(theta)) or float(np.min(margins(theta))) < -1e-6:
-            message = f"SLSQP: {res.message} (infeasible)"
-            continue
-        f = objective(theta)[0]
-        if best is None or f < best[0]:
-            best = (f, theta)
-            message = str(res.message)
+        try:
+            if not offer(theta, str(res.message)) and best is None:
+                message = f"SLSQP: {res.message} (infeasible)"
+        except (np.linalg.LinAlgError, ValueError) as err:
+            message = f"SLSQP: {err}" if best is None else message
     weights = np.ones(n)
     if best is None:
         return WeightPlan(weights, np.zeros(n), np.zeros(n), math.nan, False, message)
@@ -454,7 +479,8 @@ class ReliabilityMonitor:
 
     def __init__(self, lambda0_per_s: np.ndarray, beta: np.ndarray, diagram: Diagram,
                  b_nominal: np.ndarray, thrust_max_n: np.ndarray, thrust_idle_n: np.ndarray,
-                 params: ParamStore, rate_hz: float) -> None:
+                 params: ParamStore, rate_hz: float,
+                 prior_demand: np.ndarray | None = None) -> None:
         self.lambda0 = np.asarray(lambda0_per_s, dtype=float)
         self.beta = np.asarray(beta, dtype=float)
         self.n = len(self.lambda0)
@@ -475,6 +501,10 @@ class ReliabilityMonitor:
         self._v_sum = np.zeros(n_v)
         self._vv_sum = np.zeros((n_v, n_v))         # sum of v v^T (demand second moments)
         self._v_count = 0
+        #: the demand planned for before any has been measured (the hover thrust: mode 2 is
+        #: weighted from the first flying sample, not only after the first planning period)
+        self.prior_demand = (None if prior_demand is None
+                             else np.asarray(prior_demand, dtype=float).reshape(n_v))
         #: the weights in use (the autopilot copies them into the mixer's input)
         self.weights = np.ones(self.n)
         self._target = np.ones(self.n)
@@ -496,9 +526,13 @@ class ReliabilityMonitor:
         t_max = motor_output.thrust_at_duty(airframe.motor.duty_max, v_full)
         t_idle = motor_output.thrust_at_duty(airframe.motor.duty_idle, v_full)
         n = len(rotors)
+        prior = np.zeros(b_nominal.shape[0])
+        if b_nominal.shape[0] > THRUST_ROW:
+            prior[THRUST_ROW] = airframe.mass_kg * 9.80665        # hover: [0, 0, 0, m g]
         return cls(np.array([r.lambda0_per_s for r in rotors]), np.array([r.beta for r in rotors]),
                    Diagram(airframe.reliability_diagram, n), b_nominal,
-                   np.full(n, float(t_max)), np.full(n, float(t_idle)), params, rate_hz)
+                   np.full(n, float(t_max)), np.full(n, float(t_idle)), params, rate_hz,
+                   prior_demand=prior)
 
     # ------------------------------------------------------------------ per step
     def failure_rates(self) -> np.ndarray:
@@ -544,8 +578,11 @@ class ReliabilityMonitor:
         mode = int(self.params["CA_REL_MODE"])
         if mode == 1:
             self._target = heuristic_weights(lam, float(self.params["CA_REL_W_MIN"]))
-        elif mode == 2 and self._optimal_target is not None:
-            self._target = self._optimal_target
+        elif mode == 2:
+            # until the first plan (no prior demand, or the mode switched on in flight) the
+            # heuristic's weights, never the unweighted mixer's
+            self._target = (self._optimal_target if self._optimal_target is not None
+                            else heuristic_weights(lam, float(self.params["CA_REL_W_MIN"])))
         else:
             self._target = np.ones(self.n)
         w = self.weights
@@ -573,7 +610,10 @@ class ReliabilityMonitor:
         if int(self.params["CA_REL_MODE"]) != 2:
             self._optimal_target = None
             return None
-        if v_mean is None or not np.all(np.isfinite(v_mean)):
+        if v_mean is None and self._optimal_target is None and self.prior_demand is not None:
+            v_mean = self.prior_demand                      # first plan, before any flight
+            v_second = np.outer(v_mean, v_mean)
+        if v_mean is None or not np.all(np.isfinite(v_mean)) or not np.all(np.isfinite(v_second)):
             return None
         e = np.clip(effectiveness, 0.0, 1.0)
         alive = e >= FAILED_EFFECTIVENESS
@@ -606,7 +646,7 @@ class ReliabilityMonitor:
         refined = optimal_weights(self.diagram, self.lambda0, self.beta, self.service_s,
                                   self.int_u2_s, horizon, b_eff, self.thrust_max_n, v_mean,
                                   v_second, lo, hi, alive, starts, planning_s=period_s,
-                                  max_iter=max_iter)
+                                  max_iter=max_iter, candidates=(np.ones(self.n),))
         self.last_weight_plan = refined
         self._plan_alive = alive
         if refined.success:
