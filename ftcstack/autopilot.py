@@ -205,21 +205,38 @@ class MultirotorAutopilot:
         self.commander.set_position_lost(now_us, self.fdd.sensors.gps_lost)
         e_new = report.effectiveness_accepted
         changed = bool((e_new != self.effectiveness).any())
+        dm = None
         if changed and self.actuator_sp is not None and self._flying:
             # bumpless re-allocation: the torque the rate integrators made up for comes back
-            u = self.actuator_sp.effort
-            self.rate.shift_integral(self.allocator.b_nominal[:3] @ ((self.effectiveness - e_new) * u))
+            dm = self.allocator.b_nominal[:3] @ ((self.effectiveness - e_new) * self.actuator_sp.effort)
         np.copyto(self.effectiveness, e_new)
         if changed or self._tick % 250 == 0:     # and once a second for the battery's sag
             self._update_attainable(now_us)
+        if dm is not None:
+            # CA_SHIFT_BND 1: bounded by the pre-fault trim when yaw is given up (the mixer
+            # cannot make all of the deficit up: a quad's one-sided axis; the full shift wound
+            # the integrators into their limits against it), the full shift with full control
+            # (X8: half the attitude transient; bounded: 1.7x the full one's)
+            # CA_SHIFT_K: share of it given back (X8 motor 1 off, seeds 1-2: 0.5 -> 3.1 deg
+            # per-axis peak, 1.0 -> 3.8-4.1, 0.3 -> 4.6: the P term makes up part of it, the
+            # spinning-down rotor still gives some thrust)
+            mode = int(self.params["CA_SHIFT_BND"])
+            bounded = mode == 2 or (mode == 1 and self.attainable_set.mode != "full")
+            self.rate.shift_integral(dm * self.params["CA_SHIFT_K"], bounded=bounded)
         self._apply_dftc(now_us, report)
 
     def _apply_dftc(self, now_us: int, report: FaultReport) -> None:
         """DFTC (REFERENCE §000): K_eff into the attitude and horizontal guidance gains
         (MC_DFTC_EN), the direction policy into the mixer (CA_DIR_POLICY), T_min to the
-        commander's abort check (MC_DFTC_*)."""
+        commander's abort check (MC_DFTC_*). In relaxed hover (a quad with a motor lost) the
+        roll/pitch authority about the dead rotor's axis is one-sided by construction, so the
+        saturation monitor reads the spinning equilibrium itself as a demand short of authority:
+        no cutback there (it slowed the tilt and position loops 5x: 10-16 m drift, against
+        1.2-1.5 m without)."""
         p = self.params
         k = report.cutback_gain if p["MC_DFTC_EN"] else 1.0
+        if self.attainable_set.mode == "relaxed_hover":
+            k = 1.0
         self.attitude.cutback = k
         self.position.cutback = k
         al = self.allocator
@@ -239,11 +256,22 @@ class MultirotorAutopilot:
         yaw_free = not att.yaw_control
         self.attitude.yaw_free = yaw_free
         self.rate.set_yaw_free(yaw_free, bool(self.params["CA_SPIN_COMP"]))
+        # relaxed hover: the rotors left opposite the dead ones make the only torque about the
+        # dead rotors' axis, one-sided from idle; a bias (the torque of MC_RH_BIAS x the hover
+        # share on the dead rotors' side, the other way) runs them off idle so the spinning
+        # roll/pitch loop can modulate both ways; the spin's gyroscopic term balances it
+        bias = np.zeros(2)
+        if att.mode == "relaxed_hover":
+            share = self.hover_thrust_n / self.n_actuators
+            bias = -self.allocator.b_nominal[:2, att.dead].sum(axis=1) * share * self.params["MC_RH_BIAS"]
+        self.rate.torque_bias_nm = (float(bias[0]), float(bias[1]))
         if att.mode == "full" and bool(np.all(att.effectiveness >= 1.0)):
             self.position.set_limits(self._thrust_max_nominal_n, self._tilt_max_nominal_rad)
         else:
             t_max = att.thrust_max_n if att.mode == "full" else att.thrust_max_yaw_free_n
             tilt = att.max_tilt_rad if att.max_tilt_rad > 0.0 else self._tilt_max_nominal_rad
+            if att.mode == "relaxed_hover":
+                tilt = min(tilt, float(np.radians(self.params["MC_RH_TILT"])))
             self.position.set_limits(min(self._thrust_max_nominal_n, t_max),
                                      min(self._tilt_max_nominal_rad, tilt))
 
@@ -271,8 +299,18 @@ class MultirotorAutopilot:
         if self.commander.attitude_override is not None:   # OFFBOARD attitude, STABILIZED
             self.attitude_sp = self.commander.attitude_override
             return
+        self._relaxed_hover_guidance()
         self.attitude_sp = self.position.step(now_us, self.estimate, self.trajectory_sp,
                                               self.allocator_status)
+
+    def _relaxed_hover_guidance(self) -> None:
+        """Relaxed hover (REFERENCE §003, the body spinning at ~20 rad/s): the averaged tilt
+        follows the thrust-vector command slowly and not in its direction (the one-sided
+        roll/pitch authority, the spin), so the horizontal guidance gains are scaled by
+        MC_RH_KXY; at full gain the velocity error whirled at 1-2 m/s with a 26 deg tilt demand
+        (a lead of the command by +-atan(r T) measured worse either way)."""
+        self.position.xy_gain = (float(self.params["MC_RH_KXY"])
+                                 if self.attainable_set.mode == "relaxed_hover" else 1.0)
 
     def _ground_contact_setpoint(self, now_us: int) -> AttitudeSetpoint:
         """Land detector stage 1 (ground contact): level at the current yaw, collective thrust

@@ -5,6 +5,10 @@ Wall-clock figures on a shared machine are noisy: medians and p99 over thousands
 printed, never asserted. The flight benchmarked is the demo's (takeoff, square, land), so every
 stage does its real work (the estimator fuses GPS/baro/mag, the mixer solves QPs in flight).
 
+FDD (:func:`bench_fdd`): the fault detection stage and its parts (actuator bank, sensor FDD,
+saturation monitor) per tick inside lockstep flights, binned by the FaultReport into hover,
+fault pending and fault isolated, for a few fault cases (:data:`FDD_CASES`).
+
 MAVLink (:func:`bench_mavlink`): the endpoint's own cost per tick (``MavlinkEndpoint.step``:
 reading, handling, streaming) at the default stream rates with two in-memory links, hovering;
 and the COMMAND_ACK latency in real time: wall time from ``sendto`` of a COMMAND_LONG to the
@@ -63,6 +67,93 @@ def bench_airframe(airframe: AirframeConfig, seed: int = 0) -> dict:
         "whole_tick": {"median_us": tick_med, "p99_us": tick_p99},
         "sim_s": result.sim_time_s, "wall_s": wall, "lockstep_speedup": result.sim_time_s / wall,
     }
+
+
+#: FDD benchmark cases: (label, airframe, ESC telemetry, fault kind, motor, value)
+FDD_CASES: tuple[tuple[str, str, bool, str, int, float], ...] = (
+    ("X8 motor 1 off, ESC on", "octo_x8_coax", True, "off", 1, float("nan")),
+    ("X8 motor 1 off, ESC off", "octo_x8_coax", False, "off", 1, float("nan")),
+    ("X8 motor 7 prop 50 %", "octo_x8_coax", True, "prop_damage", 7, 0.5),
+)
+
+
+def bench_fdd_case(airframe: str = "octo_x8_coax", esc: bool = True, kind: str = "off",
+                   motor: int = 1, value: float = float("nan"), fault_s: float = 15.0,
+                   end_s: float = 19.0, seed: int = 1) -> dict:
+    """Wall time of the FDD stage and of each part, per tick, inside a lockstep flight: take
+    off to 10 m, hover, ``kind`` on ``motor`` at ``fault_s``. Ticks are binned by the
+    FaultReport: ``hover`` (from 12 s to the fault), ``pending`` (detected, none isolated),
+    ``isolated`` (an actuator isolated). Medians / p99 in us (``perf_counter_ns`` around each
+    call; the same calls the autopilot's ``fdd`` task makes)."""
+    import dataclasses
+
+    from ftcstack.sitl import ScriptedPilot, SitlVehicle, square_mission
+    from vehicles.base import WorldConfig
+    from vehicles.faults import FaultSpec
+
+    af = load_airframe(airframe)
+    if not esc:
+        af = dataclasses.replace(af, sensors=dataclasses.replace(af.sensors, esc_telemetry=False))
+    sim = SitlVehicle(af, WorldConfig(seed=seed), log_rate_hz=5.0)
+    pilot = ScriptedPilot(10.0, square_mission(10.0, 10.0, 2.0), hold_s=1e9)
+    sim.inject(FaultSpec("motor", kind, motor, value=value, start_s=fault_s))
+    fdd = sim.autopilot.fdd
+    perf = time.perf_counter_ns
+    last = {"actuators": 0, "sensors": 0, "saturation": 0, "stage": 0}
+
+    def timed(obj, key):  # noqa: ANN001, ANN202
+        inner = obj.step
+
+        def step(*args):  # noqa: ANN002, ANN202
+            t0 = perf()
+            out = inner(*args)
+            last[key] = perf() - t0
+            return out
+        obj.step = step
+
+    for part in ("actuators", "sensors", "saturation"):
+        timed(getattr(fdd, part), part)
+    timed(fdd, "stage")
+    rows: list[tuple[float, str, dict]] = []
+
+    def on_tick(s: SitlVehicle) -> None:
+        pilot(s)
+        rep = s.autopilot.fault_report
+        if rep is None or s.t_s < 12.0:
+            return
+        state = "isolated" if rep.isolated_actuators else \
+            "pending" if (rep.detected and s.t_s >= fault_s) else "hover" if s.t_s < fault_s else ""
+        if state:
+            rows.append((s.t_s, state, dict(last)))
+
+    sim.run(lambda s: s.t_s >= end_s, end_s, on_tick=on_tick)
+    out: dict = {"airframe": airframe, "esc": esc, "fault": f"motor {motor} {kind}"}
+    for state in ("hover", "pending", "isolated"):
+        sel = [r[2] for r in rows if r[1] == state]
+        out[state] = {"ticks": len(sel)}
+        for key in last:
+            med, p99 = _stats_us([r[key] for r in sel])
+            out[state][key] = {"median_us": med, "p99_us": p99}
+    return out
+
+
+def bench_fdd() -> dict:
+    """The FDD stage per tick (hover, fault pending, fault isolated) for :data:`FDD_CASES`;
+    printed by ``ftcstack bench``."""
+    results = []
+    print("\n== FDD stage (wall-clock per tick, median / p99 us; lockstep flights, fault at 15 s)")
+    print(f"  {'case':<26}{'state':<10}{'ticks':>6}{'actuators':>14}{'sensors':>14}"
+          f"{'saturation':>14}{'whole stage':>14}")
+    for label, airframe, esc, kind, motor, value in FDD_CASES:
+        r = bench_fdd_case(airframe, esc, kind, motor, value)
+        r["case"] = label
+        results.append(r)
+        for state in ("hover", "pending", "isolated"):
+            s = r[state]
+            cells = "".join(f"{s[k]['median_us']:>7.1f} /{s[k]['p99_us']:>5.0f}"
+                            for k in ("actuators", "sensors", "saturation", "stage"))
+            print(f"  {label if state == 'hover' else '':<26}{state:<10}{s['ticks']:>6}{cells}")
+    return {"section": "fdd", "cases": results}
 
 
 def bench_endpoint_tick(airframe: str = "quad_x4", hover_s: float = 20.0) -> dict:
@@ -227,5 +318,6 @@ def run_bench(airframes: list[str] | None = None) -> list[dict]:
               f"{r['whole_tick']['p99_us']:>9.1f}")
         print(f"  lockstep: {r['sim_s']:.1f} s simulated in {r['wall_s']:.2f} s wall = "
               f"{r['lockstep_speedup']:.1f}x real time (with logging)")
+    results.append(bench_fdd())
     results.append(bench_mavlink())
     return results

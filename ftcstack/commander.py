@@ -150,6 +150,7 @@ class Commander:
         #: reconfiguration state seen by :meth:`on_fault_state`
         self.attainable_mode = "full"
         self.degraded_landing = False   # the commander landed because authority ran out
+        self._deg_land_us = -1          # when the degraded landing started
         #: GPS lost or isolated (sensor FDD, :meth:`set_position_lost`): no position control
         self.position_lost = False
         self._pos_lost_since_us = -1
@@ -654,6 +655,7 @@ class Commander:
             self._event(f"{who}: cannot hold" + (", landing" if land else ""))
         if land and not self._landing:
             self.degraded_landing = True
+            self._deg_land_us = now_us
             self.land()
 
     # ------------------------------------------------------------------ step
@@ -698,6 +700,8 @@ class Commander:
         state = self.nav_state
         if self._landing:
             descent = self.landing_descent_speed(-(est.pos_ned_m[2] - self.home_ned_m[2]))
+            if self.degraded_landing:
+                descent *= self._degraded_descent_factor(now_us)
             pos_sp = np.array([pos_sp[0], pos_sp[1], np.nan])
             vel_sp = np.array([0.0, 0.0, descent])
             acc_sp = np.zeros(3)
@@ -820,6 +824,17 @@ class Commander:
     def spooling_up(self, now_us: int) -> bool:
         """True during COM_SPOOLUP_TIME after arming: the motors ramp to idle, no control."""
         return self.armed and now_us - self.arm_time_us < self.params["COM_SPOOLUP_TIME"] * 1e6
+
+    def _degraded_descent_factor(self, now_us: int) -> float:
+        """A degraded landing (authority lost, :meth:`on_fault_state`) first stops the vertical
+        motion for CA_DEG_HOLD_S (the reconfigured vehicle settles: a quad in relaxed hover
+        needs its full thrust to spin up and right itself), then ramps the descent speed in over
+        CA_DEG_RAMP_S: the factor in [0, 1] on the landing profile's speed."""
+        t = (now_us - self._deg_land_us) * 1e-6 - self.params["CA_DEG_HOLD_S"]
+        if t <= 0.0:
+            return 0.0
+        ramp = self.params["CA_DEG_RAMP_S"]
+        return 1.0 if t >= ramp else t / ramp
 
     def landing_descent_speed(self, height_m: float) -> float:
         """PX4's landing profile: MPC_Z_V_AUTO_DN above MPC_LAND_ALT1, blending down to

@@ -123,6 +123,23 @@ PARAMS: tuple[Param, ...] = (
     _p("CA_SPIN_COMP", "INT32", 1, 0, 1, "",
        "Yaw given up: compensate the spin in the rate loop (kinematic coupling, motor-lag "
        "phase lead r tau); 0 = off"),
+    _p("CA_DEG_HOLD_S", "REAL32", 2.0, 0.0, 30.0, "s",
+       "Degraded landing (authority lost): hold the vertical speed at zero this long first"),
+    _p("CA_DEG_RAMP_S", "REAL32", 2.0, 0.0, 30.0, "s",
+       "Degraded landing: ramp the descent speed in over this time after the hold"),
+    _p("CA_SHIFT_BND", "INT32", 1, 0, 2, "",
+       "Re-allocation: the rate integrators give back the whole torque change the mixer makes "
+       "up for (0), at most what they gathered since their pre-fault trim when yaw is given up "
+       "(1), always (2)"),
+    _p("CA_SHIFT_K", "REAL32", 0.5, 0.0, 1.5, "",
+       "Re-allocation: share of the mixer's torque change the rate integrators give back"),
+    _p("MC_RH_KXY", "REAL32", 0.5, 0.05, 1.0, "",
+       "Relaxed hover: scale of the horizontal position and velocity P gains"),
+    _p("MC_RH_TILT", "REAL32", 30.0, 5.0, 45.0, "deg",
+       "Relaxed hover: tilt limit of the position controller's thrust vector"),
+    _p("MC_RH_BIAS", "REAL32", 0.5, 0.0, 1.0, "",
+       "Relaxed hover: torque bias at full spin, as a fraction of a rotor's hover thrust on "
+       "the dead rotor's arm (runs the opposite rotor off idle)"),
     _p("FD_SNS_SET_T", "REAL32", 0.05, 0.0, 5.0, "s",
        "Sensor FDD: a raw-data residual (dropout, stuck, noise level) must hold this long to set"),
     _p("FD_SNS_CLR_T", "REAL32", 3.0, 0.1, 60.0, "s",

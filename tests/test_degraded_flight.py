@@ -4,7 +4,7 @@ perturbed plants, measured against the plant's truth.
 The ``..._known_fault`` tests replace the actuator FDD by a TEST-ONLY oracle that reports the
 injected fault after a fixed delay (``ORACLE_DELAY_S``), so they test the control side alone:
 the mixer's re-allocation, the attainable set, yaw given up / relaxed hover, the commander's
-reaction. The end-to-end flights with the real FDD bank are the scenario suite's.
+reaction. The ``..._real_fdd`` tests fly the same with the real FDD bank (seeds 1-3).
 
 Flight: takeoff to 10 m, hold; faults at ``HOLD_BEFORE_S`` after the hold starts (later ones
 ``dt`` apart); then hold / fly a 10 m square / land as the commander decides.
@@ -84,6 +84,16 @@ class Flight:
         t_td = self.t_s[after[0]]
         w = self.window(t_td - 0.2, t_td)
         return float(np.max(self.vel_down_m_s[w])) if w.any() else math.nan
+
+    @property
+    def touchdown_speed_h_m_s(self) -> float:
+        """Largest true horizontal speed over the 0.2 s before that first ground contact."""
+        t_td = self.t_touchdown_s
+        if not math.isfinite(t_td):
+            return math.nan
+        v = np.gradient(self.pos_ned_m[:, :2], self.t_s, axis=0)
+        w = self.window(t_td - 0.2, t_td)
+        return float(np.max(np.hypot(v[w, 0], v[w, 1]))) if w.any() else math.nan
 
     @property
     def t_touchdown_s(self) -> float:
@@ -260,3 +270,43 @@ def test_quad_one_motor_off_relaxed_hover_lands_known_fault() -> None:
     assert d["tilt_max_deg"] < 35.0, d                      # no flip
     assert 15.0 < float(np.mean(np.abs(spin))) < 30.0       # yaw given up: it spins
     _assert_landed(f, 2.0)
+
+
+# --------------------------------------------------------------------------- real FDD bank
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_x8_motor1_off_attitude_transient_real_fdd(seed: int) -> None:
+    # the real bank isolates motor 1 ~0.13 s after it stops and lowers the accepted
+    # effectiveness with the spin-down; the rate integrators give back CA_SHIFT_K of the
+    # torque the mixer then makes up (before: 3.8-4.1 deg per axis, 5.2-5.6 tilt vector)
+    f = fly("octo_x8_coax", seed, [1], hold_after_s=8.0, oracle_delay_s=None)
+    tf = f.t_faults_s[0]
+    d = deviations(f, tf, tf + 8.0)
+    pre, w = f.window(tf - 2.0, tf), f.window(tf, tf + 8.0)
+    de = f.euler_rad[w, :2] - f.euler_rad[pre, :2].mean(axis=0)
+    tilt_dev = float(np.degrees(np.max(np.hypot(de[:, 0], de[:, 1]))))
+    print(f"x8 seed {seed} motor 1 off, real FDD:", d, "tilt-vector dev", tilt_dev)
+    assert f.sim.autopilot.attainable_set.mode == "full"
+    assert d["att_dev_deg"] < 3.6 and tilt_dev < 4.8, (d, tilt_dev)
+    assert d["alt_dev_m"] < 0.5 and d["pos_drift_m"] < 1.0, d
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_quad_one_motor_off_relaxed_hover_holds_position_real_fdd(seed: int) -> None:
+    # relaxed hover with the real bank: no DFTC cutback there, the xy guidance gains halved
+    # (MC_RH_KXY), a roll/pitch torque bias off the one-sided axis (MC_RH_BIAS), a 2 s hold
+    # before the descent (CA_DEG_HOLD_S); before: 10-16 m drift, touchdown 3-6 m/s sideways
+    f = fly("quad_x4", seed, [1], hold_after_s=60.0, oracle_delay_s=None, max_time_s=100.0)
+    t1 = f.t_faults_s[0]
+    assert f.sim.autopilot.attainable_set.mode == "relaxed_hover"
+    d = deviations(f, t1, f.t_touchdown_s)
+    settled = deviations(f, t1 + 3.0, f.t_touchdown_s)
+    spin = f.rate_frd_rad_s[f.window(t1 + 5.0, f.t_touchdown_s), 2]
+    print(f"quad seed {seed} motor 1 off, real FDD:", d, "after 3 s", settled["tilt_max_deg"],
+          "touchdown", f.touchdown_speed_m_s, f.touchdown_speed_h_m_s, "spin", float(np.mean(spin)))
+    assert d["tilt_max_deg"] < 34.0, d                      # no flip (acceptance 35)
+    assert settled["tilt_max_deg"] < 20.0, settled          # the spinning hover settles
+    assert d["pos_drift_m"] < 3.0, d                        # holds, then lands near the point
+    assert 15.0 < float(np.mean(np.abs(spin))) < 30.0       # yaw given up: it spins
+    _assert_landed(f, 1.0)
+    assert f.touchdown_speed_h_m_s < 0.8, f.touchdown_speed_h_m_s

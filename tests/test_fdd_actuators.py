@@ -9,7 +9,9 @@ Runtime (2 cores, idle machine, rough): ~3 min for the fast tests, the no-fault 
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import time
 
 import numpy as np
 import pytest
@@ -155,23 +157,87 @@ def test_no_faults_in_turbulence_no_false_detection(seed: int) -> None:
     assert not any("actuator" in e or "motor" in e for _, e in sim.log.events), sim.log.events
 
 
-def test_bank_step_time(benchmark) -> None:  # noqa: ANN001
-    """Wall time of one ActuatorFdd.step on recorded hover inputs (figure only, no assert)."""
+@pytest.fixture(scope="module")
+def _recorded_x8_motor1_off():
+    """ActuatorFdd.step inputs and outputs of an X8 flight (ESC on): hover, motor 1 off at
+    FAULT_T_S, on to FAULT_T_S + 1.5 s (isolated, re-allocated). Inputs deep-copied per tick."""
     af = load_airframe("octo_x8_coax")
     sim = SitlVehicle(af, WorldConfig(seed=1), log_rate_hz=5.0)
     pilot = ScriptedPilot(10.0, square_mission(10.0, 10.0, 2.0), hold_s=1e9)
-    rec = []
-    orig = sim.autopilot.fdd.actuators.step
+    args, outs = [], []
+    fdd = sim.autopilot.fdd.actuators
+    inner = fdd.step
 
-    def spy(*args):  # noqa: ANN002
-        rec.append(args)
-        return orig(*args)
+    def spy(*a):  # noqa: ANN002, ANN202
+        args.append(copy.deepcopy(a))
+        out = inner(*a)
+        outs.append(out)
+        return out
 
-    sim.autopilot.fdd.actuators.step = spy
-    sim.run(lambda s: s.t_s >= 12.0, 12.0, on_tick=pilot)
-    fdd = ActuatorFdd.from_airframe(af, sim.autopilot.params)
-    for args in rec[:-500]:
-        fdd.step(*args)
-    tail = rec[-500:]
-    it = iter(tail * 1000)
-    benchmark(lambda: fdd.step(*next(it)))
+    fdd.step = spy
+
+    injected = []
+
+    def on_tick(s: SitlVehicle) -> None:
+        pilot(s)
+        if s.t_s >= FAULT_T_S - 1e-9 and not injected:
+            s.plant.set_actuator_fault(ActuatorFault(0, ActuatorFaultKind.OFF, 0.0))
+            injected.append(s.t_s)
+
+    sim.run(lambda s: s.t_s >= FAULT_T_S + 1.5, FAULT_T_S + 1.5, on_tick=on_tick)
+    return af, sim.autopilot.params, args, outs
+
+
+def _clone(f: ActuatorFdd) -> ActuatorFdd:
+    """A copy of the FDD's state (sharing the parameter store and the airframe)."""
+    return copy.deepcopy(f, {id(f.params): f.params, id(f.airframe): f.airframe})
+
+
+def _same_diagnosis(a, b) -> bool:  # noqa: ANN001
+    return all(np.array_equal(getattr(a, f.name), getattr(b, f.name))
+               for f in dataclasses.fields(a))
+
+
+@pytest.mark.benchmark
+@pytest.mark.parametrize("state", ["hover", "isolated"])
+def test_bank_step_time(benchmark, state: str, _recorded_x8_motor1_off) -> None:  # noqa: ANN001
+    """Wall time per tick of ActuatorFdd.step (X8, 8 hypothesis filters, ESC on) replayed on a
+    recorded flight's inputs: the last 250 hover ticks before the fault, or the ticks from
+    0.3 s after motor 1's isolation on (the bank, the sensor hypotheses, the ESC evidence and
+    the effectiveness tracking all running). Prints the median (a figure, not asserted: the
+    machine is shared); asserts that the replay reproduces the flight's diagnosis exactly,
+    tick for tick (the FDD is a deterministic function of its inputs)."""
+    af, params, args, outs = _recorded_x8_motor1_off
+    t = np.array([a[0] for a in args]) * 1e-6
+    t_iso = next(tt for tt, o in zip(t, outs) if o.isolated)
+    assert t_iso - FAULT_T_S <= 0.5 and outs[-1].isolated == (0,)
+    if state == "hover":
+        k0, k1 = int(np.searchsorted(t, FAULT_T_S - 1e-9)) - 250, int(np.searchsorted(t, FAULT_T_S - 1e-9))
+    else:
+        k0, k1 = int(np.searchsorted(t, t_iso + 0.3)), len(args)
+    fdd = ActuatorFdd.from_airframe(af, params)
+    for k in range(k0):
+        assert _same_diagnosis(fdd.step(*args[k]), outs[k]), f"replay differs at t = {t[k]:.3f} s"
+    snapshot = _clone(fdd)
+    tail = args[k0:k1]
+
+    def run(f: ActuatorFdd) -> list:
+        return [f.step(*a) for a in tail]
+
+    replayed = run(_clone(snapshot))
+    assert all(_same_diagnosis(d, o) for d, o in zip(replayed, outs[k0:k1]))
+    if state == "isolated":
+        assert all(d.isolated == (0,) for d in replayed)
+        assert replayed[-1].effectiveness_accepted[0] == 0.0          # dead and dropped
+    else:
+        assert not any(d.detected for d in replayed)
+    per_tick_us = []
+    for _ in range(15):
+        f = _clone(snapshot)
+        t0 = time.perf_counter_ns()
+        run(f)
+        per_tick_us.append((time.perf_counter_ns() - t0) / 1e3 / len(tail))
+    print(f"\nActuatorFdd.step, X8, ESC on, {state}: median {np.median(per_tick_us):.1f} us per tick "
+          f"({len(tail)} ticks x 15 runs, replayed; min {min(per_tick_us):.1f} us)")
+    benchmark.pedantic(run, setup=lambda: ((_clone(snapshot),), {}), rounds=10,
+                       iterations=1)

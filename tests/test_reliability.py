@@ -3,9 +3,13 @@
 Unit level: the §003 parallel-pair check (0.623 / 0.579 / 0.704), where the optimiser puts the
 load in a parallel pair and in series, the block-diagram grammar and R_g against §003's closed
 forms, the incremental load integral against the analytic exposure, the weights that make the
-allocator reproduce the planned loads. Closed loop: 300 s flights (hover + squares, lockstep,
-seeded) of the X8 in each mode and of the X4, R_g at 40,000 s (the seed's horizon, with the
-airframes' own rates).
+allocator reproduce the planned loads, mode 2 weighted from the start, a plan never worse than
+the weights it was offered. Closed loop (hover + 9 squares, ~300 s, lockstep, seeded; ~35 s of
+wall time per flight): (a) the shipped rates, R_g at 40,000 s (the seed's horizon), X8 in each
+mode and the X4, on the nominal plant: optimal > heuristic > unweighted, X4 < X8 unweighted <
+X8 optimal, where the load moved; (b) Qball-like rates (1e-3 / 3e-3 /s inside every coaxial
+pair), R_g over the 300 s flight, on the perturbed plant: optimal > unweighted > heuristic, the
+optimum loading the weaker motor of each pair. Flight quality unchanged in both.
 """
 
 from __future__ import annotations
@@ -31,6 +35,15 @@ PAIR = ReliabilityBlock("parallel", blocks=(ReliabilityBlock("motor", motor=1),
                                             ReliabilityBlock("motor", motor=2)))
 LAM_PAIR = np.array([1e-3, 3e-3])     # reliable, weaker (REFERENCE §003 check)
 BETA_PAIR = np.ones(2)
+
+
+def _qball_x8():
+    """The X8 with Qball-like rates: 1e-3 and 3e-3 /s inside every coaxial pair (motor i+4
+    under motor i, the weaker one alternating top/bottom), beta = 1 (REFERENCE §003's check)."""
+    af = load_airframe("octo_x8_coax")
+    lam = [1e-3, 3e-3, 1e-3, 3e-3, 3e-3, 1e-3, 3e-3, 1e-3]
+    return dataclasses.replace(af, rotors=tuple(dataclasses.replace(r, lambda0_per_s=x, beta=1.0)
+                                                for r, x in zip(af.rotors, lam)))
 
 
 def _r_g(diagram: Diagram, lam0: np.ndarray, beta: np.ndarray, t_s: float,
@@ -238,10 +251,8 @@ def test_qball_like_rates_optimum_loads_the_weaker_motor_of_each_pair() -> None:
     3e-3 /s, beta = 1, as §003's check), horizon 300 s: the plan puts more load on the *weaker*
     motor of every pair (the model, not the heuristic), and the heuristic, which loads the
     reliable motors, is worse than no weighting at all."""
-    af = load_airframe("octo_x8_coax")
-    lam = [1e-3, 3e-3, 1e-3, 3e-3, 3e-3, 1e-3, 3e-3, 1e-3]    # motor i+4 under motor i
-    af = dataclasses.replace(af, rotors=tuple(dataclasses.replace(r, lambda0_per_s=x, beta=1.0)
-                                              for r, x in zip(af.rotors, lam)))
+    af = _qball_x8()
+    lam = [r.lambda0_per_s for r in af.rotors]
     params = ParamStore()
     params.set("CA_REL_MODE", 2)
     params.set("CA_REL_HORIZON", 300.0)
@@ -289,72 +300,147 @@ def test_optimiser_respects_a_dropped_motor() -> None:
     np.testing.assert_allclose(a @ plan.loads, v, atol=1e-6)
 
 
+def test_mode2_is_weighted_before_the_first_flight_period() -> None:
+    """The closed-loop loss of the optimal mode to the heuristic was its first seconds: it
+    flew unweighted until the first planning period had measured a demand (takeoff, the
+    largest thrust of the flight). Now the first plan is made for the hover demand m g before
+    any flight, and until a plan exists mode 2 uses the heuristic's weights."""
+    params = ParamStore()
+    params.set("CA_REL_MODE", 2)
+    params.set("CA_REL_HORIZON", 40000.0)
+    af, alloc, out, mon = _monitor("octo_x8_coax", params)
+    ones = np.ones(8)
+    hover = np.array([0.0, 0.0, 0.0, af.mass_kg * 9.80665])
+    np.testing.assert_allclose(mon.prior_demand, hover)
+    plan = mon.optimise(0, ones, 5.0)                 # no demand measured yet
+    assert plan is not None and plan.success, plan
+    np.testing.assert_allclose(alloc.b_nominal @ (plan.mean_loads * mon.thrust_max_n), hover,
+                               atol=1e-6)
+    for k in range(500):                      # 10 s on the ground, disarmed (CA_REL_W_TAU 1 s)
+        mon.step(k * 20_000, None, False, None, ones)
+    np.testing.assert_allclose(mon.weights, plan.weights, rtol=1e-3)
+    # without a prior: the heuristic's weights until the first plan, not W_u = I
+    bare = ReliabilityMonitor(mon.lambda0, mon.beta, mon.diagram, alloc.b_nominal,
+                              mon.thrust_max_n, mon.thrust_idle_n, params, 50.0)
+    assert bare.prior_demand is None and bare.optimise(0, ones, 5.0) is None
+    for k in range(500):
+        bare.step(k * 20_000, None, True, None, ones)
+    heur = heuristic_weights(bare.failure_rates(), params["CA_REL_W_MIN"])
+    np.testing.assert_allclose(bare.weights / bare.weights.max(), heur / heur.max(), rtol=1e-3)
+
+
+def test_weight_plan_is_never_worse_than_what_it_was_offered() -> None:
+    """Stage 2 keeps the best of its SLSQP results, its starts and the offered candidates: a
+    truncated run (1 iteration) from a poor start cannot return something worse than the
+    heuristic's or the unweighted mixer's weights on the same demand statistics."""
+    af = _qball_x8()
+    alloc = ControlAllocator.from_airframe(af)
+    out = MultirotorMotorOutput.from_airframe(af)
+    mon = ReliabilityMonitor.from_airframe(af, ParamStore(), alloc.b_nominal, out, 50.0)
+    rng = np.random.default_rng(3)
+    vs = np.array([0.0, 0.0, 0.0, af.mass_kg * 9.80665]) + rng.normal(0, [0.3, 0.3, 0.05, 2.0],
+                                                                       (500, 4))
+    v_mean, v_second = vs.mean(0), vs.T @ vs / len(vs)
+    lo, hi = mon.thrust_idle_n / mon.thrust_max_n, np.full(8, 0.8)
+    alive = np.ones(8, dtype=bool)
+    ones, heur = np.ones(8), heuristic_weights(mon.lambda0, 0.05)
+
+    def plan(starts, candidates=(), max_iter=40):
+        from ftcstack.health.reliability import optimal_weights
+        return optimal_weights(mon.diagram, mon.lambda0, mon.beta, 0.0, np.zeros(8), 300.0,
+                               alloc.b_nominal, mon.thrust_max_n, v_mean, v_second, lo, hi,
+                               alive, starts, max_iter=max_iter, candidates=candidates)
+
+    f_unw, f_heur = plan([], [ones]).log_unreliability, plan([], [heur]).log_unreliability
+    poor = np.array([0.69, 0.75, 1.07, 1.53, 0.82, 1.55, 2.69, 2.99])  # feasible, far off
+    f_poor = plan([], [poor]).log_unreliability
+    assert math.isfinite(f_poor)                       # a feasible start
+    truncated = plan([poor], [ones, heur], max_iter=1)
+    assert truncated.success
+    assert truncated.log_unreliability <= min(f_unw, f_heur, f_poor) + 1e-12
+    full = plan([poor, heur], [ones])
+    print(f"ln Q_g: unweighted {f_unw:.5f} heuristic {f_heur:.5f} poor start {f_poor:.5f} "
+          f"1 iteration {truncated.log_unreliability:.5f} optimum {full.log_unreliability:.5f}")
+    assert full.log_unreliability < f_unw - 1e-3 and f_unw < f_heur   # the model's Qball point
+
+
 # --------------------------------------------------------------------------- closed loop
 
 HORIZON_S = 40_000.0   # the seed's evaluation horizon: with lambda ~ 1e-5 /s differences show
+QBALL_HORIZON_S = 300.0  # Qball-like rates ~1e-3 /s: R_g over the flight itself
 N_SQUARES = 9          # hover 60 s + 9 squares of 10 m at 2 m/s + land: ~300 s
 
 
-def _fly_300s(name: str, mode: int, seed: int = 5):
-    af = load_airframe(name)
+@dataclasses.dataclass
+class Flight:
+    sim: SitlVehicle
+    pilot: ScriptedPilot
+    metrics: object
+    report: object                 # the last ReliabilityReport
+    rms_load: np.ndarray           # per-motor sqrt(mean u_i^2) over the service time
+    hover_thrust_n: float          # mean thrust demand over the post-takeoff hold
+
+
+def _fly_300s(af, mode: int, horizon_s: float, exact_plant: bool, seed: int = 5) -> Flight:
     params = ParamStore()
     params.set("CA_REL_MODE", mode)
-    params.set("CA_REL_HORIZON", HORIZON_S)
-    sim = SitlVehicle(af, WorldConfig(seed=seed), params=params)
+    params.set("CA_REL_HORIZON", horizon_s)
+    sim = SitlVehicle(af, WorldConfig(seed=seed, exact_plant=exact_plant), params=params)
     pilot = ScriptedPilot(10.0, square_mission(10.0, 10.0, 2.0) * N_SQUARES, hold_s=60.0)
-    result = sim.run(pilot.done, 400.0, on_tick=pilot)
+    hold = [0.0, 0]
+
+    def on_tick(s: SitlVehicle) -> None:
+        pilot(s)
+        vc = s.autopilot.virtual_cmd
+        if pilot.phase == "hold" and vc is not None:
+            hold[0] += float(vc.v[3])
+            hold[1] += 1
+
+    result = sim.run(pilot.done, 400.0, on_tick=on_tick)
     corners = [(m.pos_ned_m[0], m.pos_ned_m[1]) for m in pilot.mission]
     metrics = square_flight_metrics(sim.log.as_dict(), 10.0, corners, pilot.hold_window_s,
                                     result.touchdown_speed_m_s)
     rel = sim.autopilot.reliability
-    rms_load = np.sqrt(rel.int_u2_s / rel.service_s)
-    return sim, pilot, metrics, rel.report, rms_load
+    return Flight(sim, pilot, metrics, rel.report, np.sqrt(rel.int_u2_s / rel.service_s),
+                  hold[0] / max(hold[1], 1))
 
 
-@pytest.fixture(scope="module")
-def flights():
-    runs = {("octo_x8_coax", m): _fly_300s("octo_x8_coax", m) for m in (0, 1, 2)}
-    runs[("quad_x4", 0)] = _fly_300s("quad_x4", 0)
+def _shipped_flights() -> dict:
+    """The shipped YAML rates, R_g at 40,000 s, on the *nominal* plant: the optimum's margin
+    over the heuristic is ~3e-5 there, less than what the seeded plant's unknown k_T spread
+    (+-5 % per motor) moves by changing the thrust the vehicle must command when the load
+    moves between motors (measured on seed 5: +0.04 % hover thrust, -3e-5 R_g); the nominal
+    plant makes the comparison one of the allocations alone (its demand is asserted equal)."""
+    x8, x4 = load_airframe("octo_x8_coax"), load_airframe("quad_x4")
+    runs = {m: _fly_300s(x8, m, HORIZON_S, True) for m in (0, 1, 2)}
+    runs["x4"] = _fly_300s(x4, 0, HORIZON_S, True)
     return runs
 
 
-@pytest.mark.slow
-def test_closed_loop_reliability_ordering_and_load_table(flights) -> None:
-    rows = []
-    for (name, mode), (sim, pilot, m, rep, rms) in flights.items():
-        assert pilot.phase == "done" and not pilot.failure, (name, mode, pilot.failure)
-        assert 280.0 < sim.autopilot.reliability.service_s < 340.0
-        rows.append((name, mode, rep.horizon_reliability, rms))
-    print(f"\nper-motor RMS load ||u_i|| (thrust / rated max), R_g at {HORIZON_S:.0f} s:")
-    print("airframe      mode  R_g(40000 s)  loads")
-    for name, mode, r, rms in rows:
-        print(f"{name:13s} {mode:4d}  {r:.5f}      {' '.join(f'{x:.3f}' for x in rms)}")
-    r = {(n, mo): rr for n, mo, rr, _ in rows}
-    unw, heur, opt = (r[("octo_x8_coax", k)] for k in (0, 1, 2))
-    assert opt > unw + 1e-3 and heur > unw + 1e-3
-    # KNOWN GAP (issue 4 asks opt > heuristic): with the shipped rates the two weighted
-    # mixers land within 1e-4 of each other in closed loop (measured: heuristic 0.82197,
-    # optimal 0.82190 at 40,000 s), although the optimiser beats the heuristic on its model
-    assert abs(opt - heur) < 2e-4
-    assert r[("quad_x4", 0)] < unw < opt
-    loads = {mo: rms for n, mo, _, rms in rows if n == "octo_x8_coax"}
-    # unweighted: every top rotor alike, every bottom rotor alike (the bottom, in the upper
-    # rotor's wake, gets less effort from the least-norm solution)
-    top, bottom = loads[0][:4], loads[0][4:]
-    assert np.ptp(top) < 0.05 * top.mean() and np.ptp(bottom) < 0.05 * bottom.mean()
-    assert bottom.mean() < top.mean()
-    # weighted: the arms with the largest rates (pairs 1-5, 2-6: 1e-5, 0.5e-5 /s) give load to
-    # the reliable diagonal (pairs 3-7, 4-8: 0.1e-5, 0.5e-5 /s)
-    for mode in (1, 2):
-        u = loads[mode]
-        assert max(u[[0, 1, 4, 5]]) < min(u[[2, 3, 6, 7]]), (mode, u)
+def _qball_flights() -> dict:
+    """Qball-like rates (1e-3 and 3e-3 /s inside every coaxial pair, beta 1), R_g over the
+    300 s flight, on the seeded perturbed plant."""
+    af = _qball_x8()
+    return {m: _fly_300s(af, m, QBALL_HORIZON_S, False) for m in (0, 1, 2)}
 
 
-@pytest.mark.slow
-def test_closed_loop_flight_quality_unchanged(flights) -> None:
-    base = flights[("octo_x8_coax", 0)][2]
+def _load_table(title: str, rows: list[tuple[str, float, np.ndarray]]) -> None:
+    print(f"\n{title}\nmixer        R_g        ||u_i|| motors 1..8 (RMS thrust / rated max)")
+    for label, r, rms in rows:
+        print(f"{label:12s} {r:.6f}  {' '.join(f'{x:.3f}' for x in rms)}")
+
+
+def _check_flown(f: Flight) -> None:
+    assert f.pilot.phase == "done" and not f.pilot.failure, f.pilot.failure
+    assert 280.0 < f.sim.autopilot.reliability.service_s < 340.0
+
+
+def _check_flight_quality_unchanged(flights: dict) -> None:
+    """The weights only choose among the solutions of B u = v: the weighted flights fly as the
+    unweighted one (hold, tracking, attitude, touchdown)."""
+    base = flights[0].metrics
     for mode in (1, 2):
-        m = flights[("octo_x8_coax", mode)][2]
+        m = flights[mode].metrics
         print(mode, m.as_dict())
         assert m.hold_alt_max_err_m < max(0.2, base.hold_alt_max_err_m + 0.05)
         assert m.cross_track_rms_truth_m < base.cross_track_rms_truth_m + 0.1
@@ -362,6 +448,68 @@ def test_closed_loop_flight_quality_unchanged(flights) -> None:
         assert m.est_att_rms_deg < base.est_att_rms_deg + 0.2
         assert 0.0 < m.touchdown_speed_m_s < 0.5
         assert m.landed_and_disarmed
+
+
+@pytest.mark.slow
+def test_closed_loop_shipped_rates_ordering_and_where_the_load_moved() -> None:
+    shipped_flights = _shipped_flights()            # 4 flights of 300 s
+    for f in shipped_flights.values():
+        _check_flown(f)
+    _check_flight_quality_unchanged(shipped_flights)
+    r = {k: f.report.horizon_reliability for k, f in shipped_flights.items()}
+    loads = {k: f.rms_load for k, f in shipped_flights.items()}
+    _load_table(f"shipped rates, nominal plant, R_g({HORIZON_S:.0f} s)",
+                [(lab, r[k], loads[k]) for k, lab in ((0, "unweighted"), (1, "heuristic"),
+                                                     (2, "optimal"), ("x4", "X4"))])
+    print("optimal - heuristic per motor:", (loads[2] - loads[1]).round(3),
+          f"R_g optimal - heuristic {r[2] - r[1]:.2e}")
+    # the demand does not depend on the mixer here: the R_g differences are the allocations'
+    hover = [shipped_flights[m].hover_thrust_n for m in (0, 1, 2)]
+    assert np.ptp(hover) < 1e-4 * np.mean(hover), hover
+    unw, heur, opt = r[0], r[1], r[2]
+    assert opt > heur > unw + 1e-3          # measured 0.821628 > 0.821594 > 0.816
+    assert r["x4"] < unw < opt              # X4 (all in series) < X8 unweighted < X8 optimal
+    # unweighted: every top rotor alike, every bottom rotor alike (the bottom, in the upper
+    # rotor's wake, gets less effort from the least-norm solution)
+    top, bottom = loads[0][:4], loads[0][4:]
+    assert np.ptp(top) < 0.05 * top.mean() and np.ptp(bottom) < 0.05 * bottom.mean()
+    assert bottom.mean() < top.mean()
+    # both weighted mixers move load off the diagonal of the least reliable arms (pairs 1-5,
+    # 2-6: 1e-5, 0.5e-5 /s) to the other diagonal (3-7, 4-8: 0.1e-5, 0.5e-5 /s): arms on one
+    # diagonal must carry equal thrust (roll/pitch), so the load can only move between them
+    for mode in (1, 2):
+        u = loads[mode]
+        assert max(u[[0, 1, 4, 5]]) < min(u[[2, 3, 6, 7]]), (mode, u)
+    # where the optimum differs from the heuristic (whose weights are equal inside a pair):
+    # the most reliable pair 3-7 (its Q_3-7 ~ 1e-3 hardly counts in the series) absorbs the
+    # yaw balance of the loaded diagonal on its ccw lower rotor 7, so that pair 4-8, which
+    # counts, splits its load closer to its least-exposure split (u_8 ~ 0.8 u_4, the wake)
+    h, o = loads[1], loads[2]
+    assert o[6] - o[2] > h[6] - h[2] + 0.03, (h, o)
+    assert o[3] - o[7] > h[3] - h[7] + 0.03, (h, o)
+
+
+@pytest.mark.slow
+def test_closed_loop_qball_rates_optimum_beats_both() -> None:
+    qball_flights = _qball_flights()                # 3 flights of 300 s
+    for f in qball_flights.values():
+        _check_flown(f)
+    _check_flight_quality_unchanged(qball_flights)
+    r = {m: f.report.horizon_reliability for m, f in qball_flights.items()}
+    loads = {m: f.rms_load for m, f in qball_flights.items()}
+    _load_table(f"Qball-like rates, perturbed plant (seed 5), R_g({QBALL_HORIZON_S:.0f} s)",
+                [(lab, r[m], loads[m]) for m, lab in ((0, "unweighted"), (1, "heuristic"),
+                                                     (2, "optimal"))])
+    unw, heur, opt = r[0], r[1], r[2]
+    # measured: optimal 0.4524 > unweighted 0.4496 > heuristic 0.4138
+    assert opt > unw + 1e-3 and unw > heur + 1e-2
+    lam = np.array([x.lambda0_per_s for x in _qball_x8().rotors])
+    for i in range(4):
+        weak, strong = (i, i + 4) if lam[i] > lam[i + 4] else (i + 4, i)
+        # the model loads the weaker motor of the pair (cheaper in ln Q_pair per unit of
+        # exposure: d ln Q_i / dx_i = 1 / (e^x_i - 1)), the heuristic the reliable one
+        assert loads[2][weak] > loads[2][strong] + 0.05, (i, loads[2])
+        assert loads[1][weak] < loads[1][strong] - 0.05, (i, loads[1])
 
 
 def test_weight_optimiser_gradients(monkeypatch) -> None:

@@ -187,6 +187,9 @@ class PositionController:
         #: DFTC cutback K_eff in (0, 1] (REFERENCE §000): scales the horizontal guidance gains
         #: (position P and velocity P, xy) after the attitude loop's; set by the autopilot
         self.cutback = 1.0
+        #: relaxed hover (yaw given up, the body spinning; set by the autopilot): scale of the
+        #: horizontal guidance gains (position P and velocity P, xy), like ``cutback``
+        self.xy_gain = 1.0
 
     @classmethod
     def from_config(cls, airframe: AirframeConfig, *, dt_s: float | None = None,
@@ -239,7 +242,7 @@ class PositionController:
         svx, svy, svz = sp.vel_ned_m_s.tolist()
         sax, say, saz = sp.accel_ned_m_s2.tolist()
         kpx, kpy, kpz = self.pos_p
-        k_cut = self.cutback
+        k_cut = self.cutback * self.xy_gain
         if k_cut != 1.0:
             kpx *= k_cut
             kpy *= k_cut
@@ -449,11 +452,19 @@ class RateController:
         #: ``spin_comp`` the roll/pitch loop compensates the spin r (see set_yaw_free)
         self.yaw_free = False
         self.spin_comp = True
+        #: relaxed hover: body torque (N m, FRD xy) added to the demand at full spin, scaled by
+        #: min(1, |r| / ``bias_spin_rad_s``) (set by the autopilot, see set_yaw_free)
+        self.torque_bias_nm = (0.0, 0.0)
+        self.bias_spin_rad_s = 15.0
         self.jx, self.jy, self.jz = (float(j) for j in inertia_kg_m2)
         self.pid = tuple(Pid.from_gains(g) for g in gains)
         self.dfilt = tuple(DerivativeFilter(d_cutoff_hz) for _ in range(3))
         self._e_ref2 = math.radians(400.0) ** 2
         self._tick = _Tick(dt_s)
+        #: the integrators' trim: their low-pass (time constant ``trim_tau_s``), what they held
+        #: before a fault; :meth:`shift_integral` gives back at most the difference
+        self.trim_tau_s = 2.0
+        self._i_trim = [0.0, 0.0, 0.0]
 
     @classmethod
     def from_config(cls, airframe: AirframeConfig, *, dt_s: float | None = None,
@@ -482,13 +493,35 @@ class RateController:
         if spin_comp is not None:
             self.spin_comp = bool(spin_comp)
 
-    def shift_integral(self, torque_nm: np.ndarray) -> None:
+    def shift_integral(self, torque_nm: np.ndarray, bounded: bool = False) -> np.ndarray:
         """Bumpless re-allocation: for the same demand the mixer now delivers ``torque_nm``
-        (N m, FRD) more than before (the effectiveness it uses changed), torque the rate
-        integrators had been making up for; they give it back: I -= J_nom^-1 dM."""
-        for pid, j, dm in zip(self.pid, (self.jx, self.jy, self.jz), np.asarray(torque_nm)[:3]):
-            if _isfinite(float(dm)):
-                pid.reset(pid.integral - float(dm) / j)
+        (N m, FRD) more than before (the effectiveness it uses changed), torque the rate loop
+        had been making up for; the integrators give back their share of it::
+
+            dI = -J_nom^-1 dM                       (bounded=False: all of it)
+            dI limited per axis to [0, I_trim - I]  (bounded=True, same sign): at most what
+                                                    they gathered since their pre-fault trim
+
+        (``I_trim``: the integrators' low-pass, time constant ``trim_tau_s``). Right after a
+        loss the P term, not I, is making up most of it (the fault is ~0.15 s old): the full
+        J^-1 dM (X8 motor 1 off: ~3x what I held; quad: 50 rad/s^2 against 7) overshot the
+        integrators into the opposite limit and tilted the vehicle further. Returns the
+        shift applied (rad/s^2)."""
+        out = np.zeros(3)
+        for k, (pid, j, dm) in enumerate(zip(self.pid, (self.jx, self.jy, self.jz),
+                                            np.asarray(torque_nm, dtype=float)[:3])):
+            dm = float(dm)
+            if not _isfinite(dm):
+                continue
+            d = want = -dm / j
+            if bounded:
+                room = self._i_trim[k] - pid.integral
+                if want * room <= 0.0:
+                    continue
+                d = want if abs(want) < abs(room) else room
+            pid.reset(pid.integral + d)
+            out[k] = d
+        return out
 
     def reset(self) -> None:
         """Zero the integrators and derivative filters, forget the clock."""
@@ -496,6 +529,7 @@ class RateController:
             p.reset()
         for f in self.dfilt:
             f.reset()
+        self._i_trim = [0.0, 0.0, 0.0]
         self._tick.last_us = None
 
     @property
@@ -537,6 +571,11 @@ class RateController:
             f = 1.0 - ez * ez / r2
             if f > 0.0:
                 pz.integrate(ez * f, dt, lpz, lnz)
+            a = dt / self.trim_tau_s if self.trim_tau_s > dt else 1.0
+            tr = self._i_trim
+            tr[0] += a * (px.integral - tr[0])
+            tr[1] += a * (py.integral - tr[1])
+            tr[2] += a * (pz.integral - tr[2])
         jx, jy, jz = self.jx, self.jy, self.jz
         hx, hy, hz = jx * wx, jy * wy, jz * wz
         mx = jx * ux + (wy * hz - wz * hy)
@@ -544,6 +583,12 @@ class RateController:
         mz = jz * uz + (wx * hy - wy * hx)
         if yaw_free:
             mz = 0.0
+            bx, by = self.torque_bias_nm
+            if bx != 0.0 or by != 0.0:
+                f = abs(wz) / self.bias_spin_rad_s
+                f = 1.0 if f > 1.0 else f
+                mx += f * bx
+                my += f * by
             if self.spin_comp and self.motor_tau_s > 0.0:
                 k = wz * self.motor_tau_s
                 k = 2.0 if k > 2.0 else (-2.0 if k < -2.0 else k)

@@ -48,6 +48,22 @@
    lag; off by more than FD_ESC_TOL for FD_ESC_T = ``esc_fault``. Catches off, stuck and motor
    effectiveness faults directly; a damaged propeller (thrust lost at the same speed) only the
    bank sees.
+
+**Cost** (wall time per tick, X8 with 8 hypothesis filters, ESC on, the 2-core dev box while
+loaded; ``ftcstack bench`` prints it in flight, ``tests/test_fdd_actuators.py::
+test_bank_step_time`` replayed): hover ~25 us replayed / ~35-40 us in flight (was ~105 / ~130);
+an actuator isolated, the bank, sensor hypotheses, ESC evidence and effectiveness tracking all
+running, ~55-60 us replayed (~75-80 in flight), ~80 replayed (~90-95 in flight) while the
+residual stays over the threshold after isolation and the group filter runs too (was ~160-190).
+How: the 4-channel residual chain on Python floats; the rotor vectors on preallocated buffers
+(the motor and speed lags one call on a 2n-vector, the three low-passes one call on an
+(8 + n)-vector); ``np.count_nonzero`` instead of ``.any()``; the ESC dead-motor and debounce
+logic per rotor only on ticks where a rotor is off; work whose outcome is known skipped (the
+idle bank is restarted once, not every tick; the group filter only while a fault is pending).
+Every change keeps the arithmetic, so the numbers are bit-identical to the straightforward
+form (checked per tick on recorded flights: X8 motor 1 off with/without ESC, motor 5 at 0.5,
+prop damage on motor 7, two motors off, quad and hexa motor 1 off, a square, gyro step + GPS
+loss).
 """
 
 from __future__ import annotations
@@ -89,7 +105,14 @@ FD_ESC_DEAD_FRAC = 0.05
 
 
 class ActuatorFdd:
-    """The actuator FDD of one multirotor (see module doc). ``events`` collects STATUSTEXTs."""
+    """The actuator FDD of one multirotor (see module doc). ``events`` collects STATUSTEXTs.
+
+    Cost (see "Cost" in the module doc): the 4-channel residual chain runs on Python floats,
+    the rotor vectors on preallocated numpy buffers (the motor lag and ESC speed lag as one
+    2n-vector, the three low-passes as one (8 + n)-vector), the hypothesis bank as one batched
+    :class:`ScalarParameterBank`; work whose outcome is known is skipped (the idle bank is
+    restarted once, not every tick; the ESC dead-motor test only runs for a rotor turning
+    slower than commanded; the group filter only while a fault is pending)."""
 
     def __init__(self, airframe: AirframeConfig, params=None) -> None:  # noqa: ANN001
         self.airframe = airframe
@@ -99,7 +122,9 @@ class ActuatorFdd:
         p = lambda name, d: _param(params, name, d)  # noqa: E731
         self.enabled = bool(p("FD_ACT_EN", 1))
         self.b = multirotor_effectiveness(airframe)                      # (4, n)
+        self._neg_b = -self.b                                            # h = -B u_f
         self.j_kg_m2 = np.asarray(airframe.inertia_kg_m2, dtype=float)
+        self._j = tuple(self.j_kg_m2.tolist())
         self.mass_kg = airframe.mass_kg
         d = airframe.drag
         self.c_rot = [float(v) for v in d.rotational_nm_s_rad]
@@ -111,7 +136,14 @@ class ActuatorFdd:
         ke = 60.0 / (2.0 * math.pi * mc.kv_rpm_per_v)
         self._wa = mc.resistance_ohm * mc.kq_nm_s2_rad2 / ke
         self._wb = ke + mc.resistance_ohm * mc.friction_nm_s_rad / ke
+        # steady rotor speed at duty d: w = 2 d V / (b + sqrt(b^2 + 4 a d V)) (the motor
+        # output's model, MultirotorMotorOutput.thrust_at_duty: T = k_T w^2)
+        self._w4a = 4.0 * self._wa
+        self._wbb = self._wb * self._wb
+        self._kt = float(self.motor.kt)
         self.hover_u_n = airframe.mass_kg * G0 / float(np.sum(self.b[3]))
+        self._u_obs = 0.3 * self.hover_u_n          # a rotor below this thrust is unobservable
+        self._t_air = 0.5 * self.mass_kg * G0       # predicted thrust above this = airborne
         self.dt_s = 1.0 / airframe.sensors.imu.rate_hz
         self.has_esc = bool(airframe.sensors.esc_telemetry)
         self.duty_idle = float(airframe.motor.duty_idle)
@@ -135,9 +167,11 @@ class ActuatorFdd:
         self.esc_tol = p("FD_ESC_TOL", 0.2)
         self.esc_t = p("FD_ESC_T", 0.06)
         self.esc_dead_t = p("FD_ESC_DEAD_T", 0.2)
+        self._esc_slow = 1.0 - self.esc_tol
         pert = airframe.perturbation
         rel = p("FD_R_REL", 1.0)
         self.rho = np.array([pert.inertia + pert.kt] * 3 + [pert.mass + pert.kt]) * rel
+        self._rho = self.rho.tolist()
         self.lag_err_s = pert.motor_time_constant * self.tau_m_s * rel
         self._r_trq = p("FD_R_TRQ", 0.02)
         self._r_thr = p("FD_R_THR", 0.6)
@@ -164,11 +198,15 @@ class ActuatorFdd:
         self.r0 = np.array([(self.j_kg_m2[i] * sg) ** 2 * var_f + self._r_trq ** 2 for i in range(3)]
                            + [(self.mass_kg * sa) ** 2 * var_f + self._r_thr ** 2])
         self.q_d = self.r0 * (dt / self.d_tau) ** 2
+        self._r0 = self.r0.tolist()
+        self._q_d = self.q_d.tolist()
+        self._p_s0 = (1e3 * self.r0).tolist()               # the sensor hypotheses' restart
         tau_corr = 1.0 / (2.0 * math.pi * self.lpf_hz)
         n_eff = max(1.0, 2.0 * self.nis_tau / (2.0 * tau_corr + dt))
         dof = 4.0 * n_eff
         self.threshold = chi2_quantile(1.0 - self.pfa, dof) / dof
         self.q_theta = self.th_rw ** 2 * dt
+        self._q_group = np.eye(self.n)[None] * self.q_theta
         self.settle_n = max(2, int(round(self.settle_t / dt)))
         self.bound_n = max(1, self.settle_n // 6)
         self.a_settle = 1.0 - math.exp(-dt * 6.0 / max(self.settle_t, dt))
@@ -176,32 +214,44 @@ class ActuatorFdd:
     def reset(self) -> None:
         """Forget everything (boot); isolated actuators are cleared too."""
         n = self.n
-        self.u_lag = np.zeros(n)
+        # rotor-vector state in shared buffers (one numpy call updates several filters):
+        # _z = [meas (4), pred (4), u_lag (n), w_lag (n)], _zf = low-passed [meas, pred, u_lag]
+        self._z = np.zeros(8 + 2 * n)
+        self._zf = np.zeros(8 + n)
+        self._lag_in = np.zeros(2 * n)                 # [u_cmd, w_exp]
+        self._tmp = np.zeros(8 + 2 * n)
+        self._dv = np.zeros(n)
+        self._sq = np.zeros(n)
+        self._bind_views()
         self._zeros = np.zeros(n)
-        self.u_f = np.zeros(n)
-        self.meas_f = np.zeros(4)
-        self.pred_f = np.zeros(4)
-        self.pred_prev = np.zeros(4)
-        self.pred_slow = np.zeros(4)
+        self._ones = np.ones(n)
+        # the 4-channel residual chain (Python floats)
+        self.pred_prev = [0.0] * 4
+        self.pred_slow = [0.0] * 4
         self.gyro_prev: list[float] | None = None
-        self.d = np.zeros(4)
-        self.p_d = self.r0 * 100.0
+        self.d = [0.0] * 4
+        self.p_d = [v * 100.0 for v in self._r0]
         self.bank = ScalarParameterBank(n, p0=1.0, lower=0.0, upper=1.0)
+        self._bank_idle = True                         # theta = 0, p = p0 (restarted)
         self.group = KalmanFilterBank(np.zeros((1, n)), np.eye(n)[None] * 1.0,
                                       np.zeros((1, n)), np.ones((1, n)))
+        self._s_group = np.zeros((1, 4, 4))
         self.group_active = False
-        self.nis0_axes = np.zeros(4)
-        self.f_s = np.zeros(4)
-        self.p_s = np.full(4, 1e3)
+        self.nis0_axes = [0.0] * 4
+        self.f_s = [0.0] * 4
+        self.p_s = [1e3] * 4
         self.stat0 = 0.0
         self.stats = np.zeros(n)
         self.stat_gyro = self.stat_accel = self.stat_group = 0.0
         self.isolated = np.zeros(n, dtype=bool)
+        self._iso_changed()
         self.accepted = np.ones(n)
-        self.e_hist = np.ones((self.settle_n, n))
+        self._accept_ok = np.ones(n, dtype=bool)       # accepted > 0
+        self.e_hist = np.ones((n, self.settle_n))     # per actuator, a ring buffer in time
         self.e_smooth = np.ones(n)
         self.e_hist_i = 0
         self.e_hist_fill = np.zeros(n, dtype=int)
+        self._hist_full = False
         self.recover_s = np.zeros(n)
         self.announced = np.ones(n)
         self.tracking = np.zeros(n, dtype=bool)
@@ -214,16 +264,50 @@ class ActuatorFdd:
         self.t_cand = 0.0
         self.airborne_s = 0.0
         self.fast_adapt_s = 0.0
-        self.w_lag = np.zeros(n)
-        self.esc_over = np.zeros(n)
-        self.esc_dead_s = np.zeros(n)
-        self.esc_dead = np.zeros(n, dtype=bool)
-        self.esc_under = np.zeros(n)
+        self._observable = np.zeros(n, dtype=bool)
+        # ESC debounce state per rotor (Python lists: updated per rotor on faulty ticks)
+        self.esc_over = [0.0] * n
+        self.esc_dead_s = [0.0] * n
+        self.esc_dead = [False] * n
+        self.esc_under = [0.0] * n
         self.esc_fault = np.zeros(n, dtype=bool)
         self.esc_seen = np.zeros(n, dtype=bool)
+        self._esc_over_zero = True                     # esc_over all 0
+        self._esc_dead_zero = False                    # esc_dead_s all 0 and esc_dead at rest
+        self._esc_fault_any = False
         self.volts = self.motor.voltage_v
         self.last = ActuatorDiagnosis(False, False, (), 0.0, np.zeros(n), np.ones(n),
                                       np.zeros(n), np.ones(n), np.zeros(n, dtype=bool))
+
+    #: attributes that are views into the buffers above (rebound after a copy or unpickling)
+    _VIEWS = ("u_lag", "w_lag", "u_f", "_v_lag2", "_v_zin", "_v_pred", "_v_u_cmd", "_v_w_exp",
+              "_v_tmp2", "_v_tmp1", "_v_tmpf")
+
+    def _bind_views(self) -> None:
+        n = self.n
+        self.u_lag = self._z[8:8 + n]
+        self.w_lag = self._z[8 + n:]
+        self.u_f = self._zf[8:]
+        # views made once (a slice costs as much as a small ufunc call)
+        self._v_lag2 = self._z[8:]                     # [u_lag, w_lag]
+        self._v_zin = self._z[:8 + n]                  # [meas, pred, u_lag]
+        self._v_pred = self._z[4:8]
+        self._v_u_cmd = self._lag_in[:n]
+        self._v_w_exp = self._lag_in[n:]
+        self._v_tmp2 = self._tmp[8:]
+        self._v_tmp1 = self._tmp[8:8 + n]
+        self._v_tmpf = self._tmp[:8 + n]
+
+    def __getstate__(self) -> dict:
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
+
+    def _iso_changed(self) -> None:
+        self._iso_any = bool(self.isolated.any())
+        self._iso_tuple = tuple(int(j) for j in np.flatnonzero(self.isolated))
 
     # ------------------------------------------------------------------ the tick
     def step(self, now_us, frame, est, actuator_sp, command, in_air) -> ActuatorDiagnosis:  # noqa: ANN001
@@ -234,22 +318,60 @@ class ActuatorFdd:
         dt = imu.dt_s
         gyro = imu.gyro_frd_rad_s.tolist()
         acc_z = float(imu.accel_frd_m_s2[2])
-        if not (dt > 0.0 and math.isfinite(acc_z) and all(math.isfinite(g) for g in gyro)):
+        s = gyro[0] + gyro[1] + gyro[2] + acc_z          # finite sum <=> all finite (or overflow)
+        if not (dt > 0.0 and (s - s == 0.0 or (math.isfinite(acc_z)
+                                               and all(math.isfinite(g) for g in gyro)))):
             return self.last                     # a bad IMU sample: hold (the sensor FDD flags it)
         if abs(dt - self.dt_s) > 1e-3 * self.dt_s:
             self._configure(dt)
-        if frame.battery is not None and math.isfinite(frame.battery.voltage_v) and frame.battery.voltage_v > 1.0:
-            self.volts = float(frame.battery.voltage_v)
+        bat = frame.battery
+        if bat is not None:
+            v = bat.voltage_v
+            if math.isfinite(v) and v > 1.0:
+                self.volts = float(v)
         duty = command.command
-        armed = bool(np.all(np.isfinite(duty)))
-        u_cmd = self.motor.thrust_at_duty(duty, self.volts) if armed else self._zeros
-        self.u_lag += self.a_m * (u_cmd - self.u_lag)
+        sd = sum(duty.tolist())
+        armed = sd - sd == 0.0 or bool(np.all(np.isfinite(duty)))     # finite sum: all finite
+        esc = frame.esc if armed else None
+        z = self._z
+        n = self.n
+        if armed:
+            # rotor speed and thrust at the commanded duty (nominal motor, measured voltage)
+            dv, sq = self._dv, self._sq
+            w_exp = self._v_w_exp
+            u_cmd = self._v_u_cmd
+            np.maximum(duty, 0.0, out=dv)
+            np.minimum(dv, 1.0, out=dv)
+            dv *= self.volts
+            np.multiply(dv, self._w4a, out=sq)
+            sq += self._wbb
+            np.sqrt(sq, out=sq)
+            sq += self._wb
+            np.multiply(dv, 2.0, out=w_exp)
+            w_exp /= sq
+            np.multiply(w_exp, self._kt, out=u_cmd)
+            u_cmd *= w_exp
+            # motor lag of the thrust (and of the speed, for the ESC check): one call on both
+            if esc is not None:
+                tmp = self._v_tmp2
+                lag = self._v_lag2
+                np.subtract(self._lag_in, lag, out=tmp)
+            else:
+                tmp = self._v_tmp1
+                lag = self.u_lag
+                np.subtract(u_cmd, lag, out=tmp)
+        else:
+            tmp = self._v_tmp1
+            lag = self.u_lag
+            np.subtract(self._zeros, lag, out=tmp)
+        tmp *= self.a_m
+        lag += tmp
 
         # ---- measured virtual input (nominal airframe), Python floats for the 3-vectors
         gp = self.gyro_prev if self.gyro_prev is not None else gyro
         self.gyro_prev = gyro
         inv_dt = 1.0 / dt
-        jx, jy, jz = self.j_kg_m2.tolist()
+        jx, jy, jz = self._j
         if est is not None:
             wx, wy, wz = est.rate_frd_rad_s.tolist()
             b_az = float(est.accel_bias_m_s2[2])
@@ -264,55 +386,89 @@ class ActuatorFdd:
             u_bz = 0.0
             height = 0.0
         cr = self.c_rot
-        mx = jx * (gyro[0] - gp[0]) * inv_dt + (jz - jy) * wy * wz + cr[0] * wx
-        my = jy * (gyro[1] - gp[1]) * inv_dt + (jx - jz) * wz * wx + cr[1] * wy
-        mz = jz * (gyro[2] - gp[2]) * inv_dt + (jy - jx) * wx * wy + cr[2] * wz
-        t_meas = -self.mass_kg * (acc_z - b_az) - (self.c_lin_z * u_bz + self.c_quad_z * abs(u_bz) * u_bz)
-        meas = np.array((mx, my, mz, t_meas))
-        pred = self.b @ self.u_lag
-        af = self.a_f
-        self.meas_f += af * (meas - self.meas_f)
-        self.pred_f += af * (pred - self.pred_f)
-        self.u_f += af * (self.u_lag - self.u_f)
-        r = self.meas_f - self.pred_f
-        dpred = (self.pred_f - self.pred_prev) * inv_dt
-        self.pred_prev[:] = self.pred_f
-        self.pred_slow += self.a_slow * (self.pred_f - self.pred_slow)
-        dev = self.rho * (self.pred_f - self.pred_slow)
-        lag = self.lag_err_s * dpred
-        r_var = self.r0 + dev * dev + lag * lag
+        z[0] = jx * (gyro[0] - gp[0]) * inv_dt + (jz - jy) * wy * wz + cr[0] * wx
+        z[1] = jy * (gyro[1] - gp[1]) * inv_dt + (jx - jz) * wz * wx + cr[1] * wy
+        z[2] = jz * (gyro[2] - gp[2]) * inv_dt + (jy - jx) * wx * wy + cr[2] * wz
+        z[3] = -self.mass_kg * (acc_z - b_az) - (self.c_lin_z * u_bz + self.c_quad_z * abs(u_bz) * u_bz)
+        np.matmul(self.b, self.u_lag, out=self._v_pred)
+        pred_t = float(z[7])
+        # the three low-passes (meas, pred, u_lag) in one call
+        zf = self._zf
+        tmp = self._v_tmpf
+        np.subtract(self._v_zin, zf, out=tmp)
+        tmp *= self.a_f
+        zf += tmp
+        f = zf[:8].tolist()
+        # r = meas_f - pred_f and its variance, per channel (Python floats)
+        pp, ps, rho, r0 = self.pred_prev, self.pred_slow, self._rho, self._r0
+        a_slow, lag_err = self.a_slow, self.lag_err_s
+        r = [0.0] * 4
+        r_var = [0.0] * 4
+        for i in range(4):
+            pf = f[4 + i]
+            r[i] = f[i] - pf
+            lg = lag_err * ((pf - pp[i]) * inv_dt)
+            pp[i] = pf
+            ps[i] += a_slow * (pf - ps[i])
+            dev = rho[i] * (pf - ps[i])
+            r_var[i] = r0[i] + dev * dev + lg * lg
 
         # ---- ESC evidence (direct)
-        if frame.esc is not None and armed:
-            self._esc_step(frame.esc.rotor_speed_rad_s, duty, dt,
-                           in_air and self.airborne_s >= self.arm_t, frame.esc.current_a)
-        elif frame.esc is None and self.esc_fault.any():
+        if esc is not None:
+            self._esc_step(esc.rotor_speed_rad_s, duty, dt,
+                           in_air and self.airborne_s >= self.arm_t, esc.current_a)
+        elif frame.esc is None and self._esc_fault_any:
             self.esc_fault[:] = False
+            self._esc_fault_any = False
 
         # ---- gating: detection only when airborne for FD_ARM_T and above FD_MIN_ALT
-        airborne = in_air and armed and float(pred[3]) > 0.5 * self.mass_kg * G0
+        airborne = in_air and armed and pred_t > self._t_air
         self.airborne_s = self.airborne_s + dt if airborne else 0.0
         armed_ok = airborne and self.airborne_s >= self.arm_t and height >= self.min_alt
         if not airborne or self.airborne_s < self.arm_t:
             # settle: d follows the residual quickly, hypotheses restart
-            self.d += 0.05 * (r - self.d) if airborne else (r - self.d)
-            self.p_d = self.r0.copy()
-            self.bank.reset(~self.isolated)
+            dd = self.d
+            for i in range(4):
+                dd[i] += 0.05 * (r[i] - dd[i]) if airborne else (r[i] - dd[i])
+            self.p_d = list(self._r0)
+            if self._iso_any:
+                self.bank.reset(~self.isolated)
+                self._bank_idle = False
+            elif not self._bank_idle:
+                self.bank.reset()
+                self._bank_idle = True
             self.stat0 *= (1.0 - self.a_nis)
             return self._publish()
         return self._bank_step(r, r_var, dt, armed_ok)
 
-    def _bank_step(self, r: np.ndarray, r_var: np.ndarray, dt: float, armed_ok: bool) -> ActuatorDiagnosis:
+    def _bank_step(self, r: list[float], r_var: list[float], dt: float, armed_ok: bool) -> ActuatorDiagnosis:
         iso = self.isolated
-        h = self.b * (-self.u_f)                                 # (4, n): r = h_j theta_j
-        theta = self.bank.theta
-        iso_term = h @ np.where(iso, theta, 0.0)
-        self.p_d += self.q_d * (30.0 if self.fast_adapt_s > 0.0 else 1.0) ** 2
-        s0 = self.p_d + r_var
-        w = 1.0 / s0
-        nu0 = r - self.d - iso_term
-        self.nis0_axes = w * nu0 * nu0                           # per axis, for logs/tuning
-        nis0 = float(self.nis0_axes.sum())
+        iso_any = self._iso_any
+        bank = self.bank
+        theta = bank.theta
+        h = None
+        if iso_any:
+            h = self._neg_b * self.u_f                           # (4, n): r = h_j theta_j
+            th_iso = np.where(iso, theta, 0.0)
+            iso_term = (h @ th_iso).tolist()
+        fq = 900.0 if self.fast_adapt_s > 0.0 else 1.0           # (30 x the random walk)^2
+        p_d, d, q_d = self.p_d, self.d, self._q_d
+        s0 = [0.0] * 4
+        w = [0.0] * 4
+        nu0 = [0.0] * 4
+        wn = [0.0] * 4
+        for i in range(4):
+            pdi = p_d[i] + q_d[i] * fq
+            p_d[i] = pdi
+            si = pdi + r_var[i]
+            s0[i] = si
+            wi = 1.0 / si
+            w[i] = wi
+            ni = r[i] - d[i] - iso_term[i] if iso_any else r[i] - d[i]
+            nu0[i] = ni
+            wn[i] = wi * ni * ni
+        self.nis0_axes = wn                                      # per axis, for logs/tuning
+        nis0 = wn[0] + wn[1] + wn[2] + wn[3]
         a = self.a_nis
         self.stat0 += a * (0.25 * nis0 - self.stat0)
         over = armed_ok and self.stat0 > self.threshold
@@ -321,56 +477,81 @@ class ActuatorFdd:
             over = False
         # the no-fault filter: adapt d unless the residual is out of bounds (a fault pending)
         if not over:
-            k = self.p_d * w
-            self.d += k * nu0
-            self.p_d *= (1.0 - k)
+            for i in range(4):
+                k = p_d[i] * w[i]
+                d[i] += k * nu0[i]
+                p_d[i] *= (1.0 - k)
         # the single-actuator and sensor hypotheses, on nu_0 (an isolated actuator's own term
         # added back). While all is quiet they would be restarted every tick: skip them.
         quiet = not over and not self.detected
-        if quiet and not iso.any():
-            self.bank.reset()
+        if quiet and not iso_any:
+            if not self._bank_idle:
+                bank.reset()
+                self._bank_idle = True
             self.stats.fill(self.stat0)
             self.stat_gyro = self.stat_accel = self.stat0
-            self.f_s[:] = 0.0
-            self.p_s[:] = 1e3 * self.r0
+            self.f_s = [0.0] * 4
+            self.p_s = list(self._p_s0)
         else:
+            if h is None:
+                h = self._neg_b * self.u_f
             if quiet:
-                self.bank.reset(~iso)
-            self.bank.predict(self.q_theta)
-            active = (self.u_f > 0.3 * self.hover_u_n) & (self.accepted > 0.0)
-            nu = nu0[:, None] + h * np.where(iso, theta, 0.0)
-            nis = self.bank.update(nu, h, w, active)
-            self.stats += a * (0.25 * nis - self.stats)
+                bank.reset(~iso)
+            self._bank_idle = False
+            bank.predict(self.q_theta)
+            obs = self._observable
+            np.greater(self.u_f, self._u_obs, out=obs)
+            active = obs & self._accept_ok
+            nu_arr = np.array(nu0)
+            if iso_any:
+                nu_arr = nu_arr[:, None] + h * th_iso
+            nis = bank.update(nu_arr, h, np.array(w), active)
+            st = self.stats                   # st += a (nis / 4 - st), in place on the bank's nis
+            nis *= 0.25
+            nis -= st
+            nis *= a
+            st += nis
             # sensor hypotheses: additive faults on the gyro (torque) / accel (thrust) channels
             if quiet:
-                self.f_s[:] = 0.0
-                self.p_s[:] = 1e3 * self.r0
-            self.p_s += self.r0 * (dt * 50.0)
-            e = nu0 - self.f_s
-            s = s0 + self.p_s
-            ch = e * e / s
-            self.f_s += self.p_s / s * e
-            self.p_s *= s0 / s
-            wn = w * nu0 * nu0
-            self.stat_gyro += a * (0.25 * (ch[0] + ch[1] + ch[2] + wn[3]) - self.stat_gyro)
-            self.stat_accel += a * (0.25 * (wn[0] + wn[1] + wn[2] + ch[3]) - self.stat_accel)
+                f_s = [0.0] * 4
+                p_s = list(self._p_s0)
+            else:
+                f_s, p_s = self.f_s, self.p_s
+            q_s = dt * 50.0
+            r0 = self._r0
+            ch = [0.0] * 4
+            for i in range(4):
+                psi = p_s[i] + r0[i] * q_s
+                e = nu0[i] - f_s[i]
+                si = s0[i] + psi
+                ch[i] = e * e / si
+                f_s[i] += psi / si * e
+                p_s[i] = psi * (s0[i] / si)
+            self.f_s, self.p_s = f_s, p_s
             if quiet:
                 self.stat_gyro = self.stat_accel = self.stat0
+            else:
+                self.stat_gyro += a * (0.25 * (ch[0] + ch[1] + ch[2] + wn[3]) - self.stat_gyro)
+                self.stat_accel += a * (0.25 * (wn[0] + wn[1] + wn[2] + ch[3]) - self.stat_accel)
         # the actuator-group filter (all theta together), while a fault is pending
-        if over or (self.detected and not iso.any()):
+        if over or (self.detected and not iso_any):
+            if h is None:
+                h = self._neg_b * self.u_f
             if not self.group_active:
                 self.group = KalmanFilterBank(np.zeros((1, self.n)), np.eye(self.n)[None],
                                               np.zeros((1, self.n)), np.ones((1, self.n)))
                 self.group_active = True
-            self.group.predict(None, np.eye(self.n)[None] * self.q_theta)
-            gnis = self.group.update(r - self.d, h[None], np.diag(s0)[None])
+            self.group.predict(None, self._q_group)
+            sg = self._s_group
+            sg[0, 0, 0], sg[0, 1, 1], sg[0, 2, 2], sg[0, 3, 3] = s0
+            gnis = self.group.update(np.array([r[i] - d[i] for i in range(4)]), h[None], sg)
             self.stat_group += a * (0.25 * float(gnis[0]) - self.stat_group)
             g = self.group.states[0]
             self.group_fault = bool(g.max() > self.th_min and self.stat_group < self.threshold)
         else:
             self.group_active = False
             self.stat_group = self.stat0
-            self.group_fault = bool(iso.any())
+            self.group_fault = iso_any
         self._decide(over, dt)
         self._effectiveness(dt)
         return self._publish()
@@ -393,14 +574,19 @@ class ActuatorFdd:
             self.cand, self.t_cand = -1, 0.0
             return
         self.t_pending += dt
-        theta, sig = self.bank.theta, np.sqrt(self.bank.p)
-        ok = (~self.isolated) & (theta > self.th_min) & (theta > 3.0 * sig) \
-            & (self.stats < self.threshold)
+        theta = self.bank.theta
+        # significant (> FD_TH_MIN and > 3 sigma) and consistent, not isolated yet
+        sig3 = np.sqrt(self.bank.p)
+        sig3 *= 3.0
+        np.maximum(sig3, self.th_min, out=sig3)
+        ok = theta > sig3
+        ok &= self.stats < self.threshold
+        ok &= ~self.isolated
         best = -1
-        esc = self.esc_fault & ~self.isolated
-        if esc.any():
+        esc = self.esc_fault & ~self.isolated if self._esc_fault_any else None
+        if esc is not None and np.count_nonzero(esc):
             best = int(np.argmax(np.where(esc, theta, -1.0)))
-        elif ok.any():
+        elif np.count_nonzero(ok):
             j = int(np.argmin(np.where(ok, self.stats, np.inf)))
             if self.stats[j] < min(self.stat_gyro, self.stat_accel):
                 best = j
@@ -418,79 +604,107 @@ class ActuatorFdd:
 
     def _isolate(self, j: int) -> None:
         self.isolated[j] = True
+        self._iso_changed()
         # the isolating filter's estimate, one sigma on the healthy side, seeds the history: the
         # worsening-fault rule in _effectiveness accepts it at once (the isolation debounce is
         # the evidence), and the settle rule refines it
         e_up = min(1.0, 1.0 - float(self.bank.theta[j]) + math.sqrt(float(self.bank.p[j])))
         if e_up < self.e_smooth[j]:
             self.e_smooth[j] = e_up
-            self.e_hist[:, j] = e_up
+            self.e_hist[j] = e_up
         self.e_hist_fill[j] = self.bound_n
+        self._hist_full = False
         self.recover_s[j] = 0.0
         self.cand, self.t_cand = -1, 0.0
         why = " (ESC telemetry)" if self.esc_fault[j] else ""
         self.events.append(f"motor {j + 1}: fault detected")
         self.events.append(f"motor {j + 1}: isolated{why}, thrust loss {self.bank.theta[j]:.2f}")
 
+    def _set_accepted(self, j: int, val: float) -> None:
+        self.accepted[j] = val
+        self._accept_ok[j] = val > 0.0
+
     def _effectiveness(self, dt: float) -> None:
-        if not self.isolated.any() and not self.detected and self.t_over == 0.0:
+        if not self._iso_any and not self.detected and self.t_over == 0.0:
             return
         # settle test on the estimate smoothed over a third of the window (the raw per-tick
         # estimate carries the random-walk noise that lets it follow a step)
-        self.e_smooth += self.a_settle * ((1.0 - self.bank.theta) - self.e_smooth)
-        e = self.e_smooth
+        es = self.e_smooth
+        tmp = 1.0 - self.bank.theta
+        tmp -= es
+        tmp *= self.a_settle
+        es += tmp
         i = self.e_hist_i
-        self.e_hist[i] = e
-        self.e_hist_i = (i + 1) % self.settle_n
-        self.e_hist_fill = np.minimum(self.e_hist_fill + 1, self.settle_n)
-        if not self.isolated.any():
+        hist = self.e_hist
+        hist[:, i] = es
+        nh = self.settle_n
+        i += 1
+        if i == nh:
+            i = 0
+        self.e_hist_i = i
+        if not self._hist_full:
+            fill = self.e_hist_fill
+            fill += 1
+            np.minimum(fill, nh, out=fill)
+            self._hist_full = bool(fill.min() >= nh)
+        if not self._iso_any:
             return
-        spread = self.e_hist.max(axis=0) - self.e_hist.min(axis=0)
-        observable = self.u_f > 0.3 * self.hover_u_n
+        observable = self._observable
         m = self.bound_n
-        recent = np.roll(self.e_hist, -self.e_hist_i, axis=0)[-m:]    # the last m estimates
-        upper = recent.max(axis=0)
-        for j in np.flatnonzero(self.isolated).tolist():
+        for j in self._iso_tuple:
             latched = self.accepted[j] == 0.0          # dead and dropped: no longer observable
             if latched:
                 pass
             elif self.esc_dead[j]:
                 # direct evidence: the ESC reports no current into a motor commanded to turn
-                self.accepted[j] = 0.0
+                self._set_accepted(j, 0.0)
                 self.announced[j] = 0.0
                 self.events.append(f"motor {j + 1}: ESC reports no current, dead: "
                                    "effectiveness 0.00, re-allocated")
             elif not observable[j]:
                 pass
-            elif self.e_hist_fill[j] >= self.settle_n and spread[j] < self.settle_tol:
-                # settled (REFERENCE §004 reconfiguration condition): accept the estimate
-                val = float(self.e_smooth[j])
-                val = 0.0 if val < self.dead_e else min(1.0, val)
-                self.accepted[j] = val
-                self.tracking[j] = False
-                if abs(val - self.announced[j]) > 0.05:
-                    self.announced[j] = val
-                    self.events.append(f"motor {j + 1}: effectiveness {val:.2f}, re-allocated")
-            elif self.e_hist_fill[j] >= m and upper[j] < self.accepted[j] - 2.0 * self.settle_tol:
-                # a worsening fault (e.g. a dead rotor spinning down) never settles while it
-                # worsens: accept the upper bound that every estimate of the last FD_SETTLE_T/3
-                # supports (the mixer never assumes more than the recent evidence allows)
-                val = float(upper[j])
-                val = 0.0 if val < self.dead_e else min(1.0, val)
-                self.accepted[j] = val
-                if not self.tracking[j]:
-                    self.tracking[j] = True
-                    self.events.append(f"motor {j + 1}: effectiveness falling, re-allocating "
-                                       f"at {val:.2f} until it settles")
-                if val == 0.0 and self.announced[j] != 0.0:
-                    self.announced[j] = 0.0
-                    self.events.append(f"motor {j + 1}: effectiveness 0.00, re-allocated")
+            else:
+                row = hist[j]
+                spread_j = float(row.max() - row.min())
+                # the last m estimates of the ring buffer (slot i is the oldest)
+                if i >= m:
+                    upper_j = float(row[i - m:i].max())
+                elif i == 0:
+                    upper_j = float(row[nh - m:].max())
+                else:
+                    upper_j = max(float(row[:i].max()), float(row[nh - (m - i):].max()))
+                fill_j = self.e_hist_fill[j]
+                if fill_j >= nh and spread_j < self.settle_tol:
+                    # settled (REFERENCE §004 reconfiguration condition): accept the estimate
+                    val = float(es[j])
+                    val = 0.0 if val < self.dead_e else min(1.0, val)
+                    self._set_accepted(j, val)
+                    self.tracking[j] = False
+                    if abs(val - self.announced[j]) > 0.05:
+                        self.announced[j] = val
+                        self.events.append(f"motor {j + 1}: effectiveness {val:.2f}, re-allocated")
+                elif fill_j >= m and upper_j < self.accepted[j] - 2.0 * self.settle_tol:
+                    # a worsening fault (e.g. a dead rotor spinning down) never settles while it
+                    # worsens: accept the upper bound that every estimate of the last
+                    # FD_SETTLE_T/6 supports (the mixer never assumes more than the recent
+                    # evidence allows)
+                    val = upper_j
+                    val = 0.0 if val < self.dead_e else min(1.0, val)
+                    self._set_accepted(j, val)
+                    if not self.tracking[j]:
+                        self.tracking[j] = True
+                        self.events.append(f"motor {j + 1}: effectiveness falling, re-allocating "
+                                           f"at {val:.2f} until it settles")
+                    if val == 0.0 and self.announced[j] != 0.0:
+                        self.announced[j] = 0.0
+                        self.events.append(f"motor {j + 1}: effectiveness 0.00, re-allocated")
             # recovery: observable and the loss gone, or latched dead and the ESC agrees again
             back = observable[j] and self.bank.theta[j] < 0.5 * self.th_min
             self.recover_s[j] = self.recover_s[j] + dt if back else 0.0
             if self.recover_s[j] >= self.clr_t:
                 self.isolated[j] = False
-                self.accepted[j] = 1.0
+                self._iso_changed()
+                self._set_accepted(j, 1.0)
                 self.announced[j] = 1.0
                 self.bank.reset(np.arange(self.n) == j)
                 self.esc_seen[j] = False
@@ -498,51 +712,113 @@ class ActuatorFdd:
 
     def _esc_step(self, speed: np.ndarray, duty: np.ndarray, dt: float, in_air: bool,
                   current_a: np.ndarray | None = None) -> None:
-        """Measured rotor speed against the nominal motor's at the commanded duty (lagged);
-        a motor that draws no current while commanded above idle and turning slower than
-        commanded is disconnected (dead: ``esc_dead``)."""
-        dv = np.clip(duty, 0.0, 1.0) * self.volts
-        w_exp = 2.0 * dv / (self._wb + np.sqrt(self._wb * self._wb + 4.0 * self._wa * dv))
-        self.w_lag += self.a_m * (w_exp - self.w_lag)
+        """Measured rotor speed against the nominal motor's at the commanded duty (lagged in
+        :meth:`step`, ``w_lag``); a motor that draws no current while commanded above idle
+        and turning slower than commanded is disconnected (dead: ``esc_dead``)."""
+        w_lag = self.w_lag
         if not in_air:
-            self.esc_over[:] = 0.0
-            self.esc_dead_s[:] = 0.0
+            self.esc_over = [0.0] * self.n
+            self.esc_dead_s = [0.0] * self.n
+            self._esc_over_zero = True
+            self._esc_dead_zero = False                # esc_dead is left as it was
             return
+        n = self.n
         if current_a is not None:
-            cur = np.asarray(current_a, dtype=float)
-            typical = float(np.nanmedian(cur)) if np.isfinite(cur).any() else 0.0
-            slow = speed < (1.0 - self.esc_tol) * self.w_lag
-            no_current = np.isfinite(cur) & (cur < max(0.05, FD_ESC_DEAD_FRAC * typical))
-            dead = slow & no_current & (duty > self.duty_idle + 0.05)
-            self.esc_dead_s = np.where(dead, self.esc_dead_s + dt, 0.0)
-            self.esc_dead = self.esc_dead_s >= self.esc_dead_t
-        floor = 0.3 * float(np.max(self.w_lag)) + 1.0
-        err = np.abs(speed - self.w_lag) / np.maximum(self.w_lag, floor)
-        bad = np.isfinite(err) & (err > self.esc_tol)
-        self.esc_over = np.where(bad, self.esc_over + dt, 0.0)
-        self.esc_under = np.where(bad, 0.0, self.esc_under + dt)
-        newly = (self.esc_over >= self.esc_t) & ~self.esc_fault
-        cleared = (self.esc_under >= self.clr_t) & self.esc_fault
-        for j in np.flatnonzero(newly).tolist():
-            self.events.append(f"motor {j + 1}: ESC reports {float(speed[j]):.0f} rad/s, "
-                               f"expected {float(self.w_lag[j]):.0f}")
-        self.esc_fault = (self.esc_fault | newly) & ~cleared
-        self.esc_seen |= newly
+            slow = speed < self._esc_slow * w_lag
+            if np.count_nonzero(slow):
+                # a rotor turning slower than commanded: does it draw current? (per rotor,
+                # Python floats: this runs on faulty ticks only)
+                cur = np.asarray(current_a, dtype=float).tolist()
+                vals = sorted(c for c in cur if c == c)   # nanmedian of the currents
+                if any(math.isfinite(c) for c in vals):
+                    k = len(vals)
+                    typical = vals[k // 2] if k % 2 else (vals[k // 2 - 1] + vals[k // 2]) / 2.0
+                else:
+                    typical = 0.0
+                thr = max(0.05, FD_ESC_DEAD_FRAC * typical)
+                on = self.duty_idle + 0.05
+                sl = slow.tolist()
+                du = duty.tolist()
+                ds = self.esc_dead_s
+                t_dead = self.esc_dead_t
+                for j in range(n):
+                    c = cur[j]
+                    if sl[j] and c - c == 0.0 and c < thr and du[j] > on:
+                        ds[j] += dt
+                    else:
+                        ds[j] = 0.0
+                    self.esc_dead[j] = ds[j] >= t_dead
+                self._esc_dead_zero = False
+            elif not self._esc_dead_zero:
+                self.esc_dead_s = [0.0] * n
+                self.esc_dead = [0.0 >= self.esc_dead_t] * n
+                self._esc_dead_zero = True
+        wl = w_lag.tolist()
+        floor = 0.3 * max(wl) + 1.0
+        err = np.abs(speed - w_lag)
+        err /= np.maximum(w_lag, floor)
+        bad = err > self.esc_tol
+        if np.count_nonzero(bad):
+            # per rotor (faulty ticks only): debounce set / clear, as the vector form
+            # esc_over = where(bad, esc_over + dt, 0), esc_under = where(bad, 0, esc_under + dt)
+            bl = (bad & np.isfinite(err)).tolist()
+            over, under, fault = self.esc_over, self.esc_under, self.esc_fault
+            self._esc_over_zero = False
+            t_set, t_clr = self.esc_t, self.clr_t
+            flipped = False
+            for j in range(n):
+                if bl[j]:
+                    over[j] += dt
+                    under[j] = 0.0
+                else:
+                    over[j] = 0.0
+                    under[j] += dt
+                if fault[j]:
+                    if under[j] >= t_clr:
+                        fault[j] = False
+                        flipped = True
+                elif over[j] >= t_set:
+                    self.events.append(f"motor {j + 1}: ESC reports {float(speed[j]):.0f} rad/s, "
+                                       f"expected {wl[j]:.0f}")
+                    fault[j] = True
+                    flipped = True
+                    self.esc_seen[j] = True
+        else:
+            if not self._esc_over_zero:
+                self.esc_over = [0.0] * n
+                self._esc_over_zero = True
+            under, fault = self.esc_under, self.esc_fault
+            flipped = self._esc_fault_any
+            if flipped:
+                t_clr = self.clr_t
+                for j in range(n):
+                    under[j] += dt
+                    if fault[j] and under[j] >= t_clr:
+                        fault[j] = False
+            else:
+                for j in range(n):
+                    under[j] += dt
+        if flipped:
+            self._esc_fault_any = bool(np.count_nonzero(self.esc_fault))
 
     def _publish(self) -> ActuatorDiagnosis:
-        running = self.isolated | (self.detected or self.t_over > 0.0)
-        theta = np.where(running, self.bank.theta, 0.0)     # idle hypotheses report healthy
+        bank = self.bank
+        if self.detected or self.t_over > 0.0:               # every hypothesis running
+            eff = 1.0 - bank.theta
+            std = np.sqrt(bank.p)
+        elif self._iso_any:                                  # idle hypotheses report healthy
+            iso = self.isolated
+            eff = 1.0 - np.where(iso, bank.theta, 0.0)
+            std = np.where(iso, np.sqrt(bank.p), 0.0)
+        else:
+            eff = self._ones.copy()
+            std = self._zeros.copy()
+        # (positional: detected, group_fault, isolated, residual_stat, actuator_stats,
+        # effectiveness, effectiveness_std, effectiveness_accepted, esc_fault)
         self.last = ActuatorDiagnosis(
-            detected=bool(self.detected or self.isolated.any()),
-            group_fault=bool(self.group_fault),
-            isolated=tuple(int(j) for j in np.flatnonzero(self.isolated)),
-            residual_stat=float(self.stat0),
-            actuator_stats=self.stats.copy(),
-            effectiveness=1.0 - theta,
-            effectiveness_std=np.where(running, np.sqrt(self.bank.p), 0.0),
-            effectiveness_accepted=self.accepted.copy(),
-            esc_fault=self.esc_fault.copy(),
-        )
+            bool(self.detected or self._iso_any), bool(self.group_fault), self._iso_tuple,
+            float(self.stat0), self.stats.copy(), eff, std, self.accepted.copy(),
+            self.esc_fault.copy())
         return self.last
 
 

@@ -31,6 +31,20 @@ from __future__ import annotations
 import math
 import numpy as np
 
+try:    # the gufunc behind np.linalg.inv, without its ~3 us of Python checks per call
+    from numpy.linalg import _umath_linalg as _ul
+
+    def _inv(a: np.ndarray) -> np.ndarray:
+        """Batched inverse of (K, m, m) float64, = np.linalg.inv (the same LAPACK routine); a
+        non-finite result (singular input) is redone by np.linalg.inv, which raises."""
+        if a.dtype != np.float64:
+            return np.linalg.inv(a)
+        out = _ul.inv(a, signature="d->d")     # (np.errstate would cost more than the inverse)
+        t = float(np.add.reduce(out, axis=None))
+        return out if t - t == 0.0 else np.linalg.inv(a)
+except ImportError:                      # pragma: no cover - another numpy layout
+    _inv = np.linalg.inv
+
 
 def chi2_quantile(p: float, dof: float) -> float:
     """Quantile of the chi-square distribution with ``dof`` degrees of freedom at probability
@@ -89,19 +103,41 @@ class KalmanFilterBank:
         (K, m, m) or (m, m), known offset ``c`` (K, m) or None. Returns the NIS per filter (K,)
         computed with the prior (the structured-residual statistic); projects onto the box."""
         z = np.asarray(z, dtype=float)
-        zc = z.reshape(-1, z.shape[-1], 1)
-        nu = zc - h @ self.x
+        if self.k == 1 and c is None and h.ndim == 3 and r.ndim == 3 and z.ndim == 1:
+            return self._update_one(z, h[0], r[0])
+        nu = z.reshape(-1, z.shape[-1], 1) - h @ self.x
         if c is not None:
             nu -= np.asarray(c, dtype=float).reshape(self.k, -1, 1)
-        ht = np.swapaxes(h, -1, -2)
-        pht = self.p @ ht                       # (K, n, m)
-        s = h @ pht + r                         # (K, m, m)
-        s_inv = np.linalg.inv(s)
+        pht = self.p @ h.transpose(0, 2, 1)    # (K, n, m)
+        s = h @ pht
+        s += r                                  # (K, m, m)
+        s_inv = _inv(s)
         gain = pht @ s_inv                      # (K, n, m)
         self.x += gain @ nu
-        self.p -= gain @ np.swapaxes(pht, -1, -2)
-        self.nis = (nu * (s_inv @ nu)).sum(axis=(1, 2))
+        self.p -= gain @ pht.transpose(0, 2, 1)
+        self.nis = np.add.reduce(nu * (s_inv @ nu), axis=(1, 2))
         self.innovation = nu[:, :, 0]
+        if self.lower is not None:
+            np.maximum(self.x, self.lower, out=self.x)
+        if self.upper is not None:
+            np.minimum(self.x, self.upper, out=self.x)
+        return self.nis
+
+
+    def _update_one(self, z: np.ndarray, h: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """:meth:`update` for a bank of one filter, on 2-D views (the same operations, so the
+        same numbers, without the batch axis's overhead)."""
+        x, p = self.x[0], self.p[0]
+        nu = z.reshape(-1, 1) - h @ x
+        pht = p @ h.T
+        s = h @ pht
+        s += r
+        s_inv = _inv(s[None])[0]
+        gain = pht @ s_inv
+        x += gain @ nu
+        p -= gain @ pht.T
+        self.nis = np.add.reduce(nu * (s_inv @ nu), axis=None, keepdims=False).reshape(1)
+        self.innovation = nu.T
         if self.lower is not None:
             np.maximum(self.x, self.lower, out=self.x)
         if self.upper is not None:
@@ -154,22 +190,34 @@ class ScalarParameterBank:
         """``nu`` (m,) or (m, K) innovation(s) before this bank's own term, ``h`` (m, K),
         ``s_inv`` (m,) the inverse diagonal covariance. ``active`` (K,) bool: filters not active
         keep theta and p (an unobservable parameter is held, not updated). Returns nis (K,)."""
-        hw = h * s_inv[:, None]                           # S^-1 h
-        e = (nu[:, None] if nu.ndim == 1 else nu) - h * self.theta
-        a = (hw * h).sum(axis=0)
-        c = (hw * e).sum(axis=0)
+        sc = s_inv[:, None]
+        hw = h * sc                                       # S^-1 h
+        e = h * self.theta
+        np.subtract(nu[:, None] if nu.ndim == 1 else nu, e, out=e)
+        a = np.add.reduce(hw * h, 0)
+        hw *= e
+        c = np.add.reduce(hw, 0)
         p = self.p
-        den = 1.0 + p * a
-        self.nis = (e * e * s_inv[:, None]).sum(axis=0) - p * c * c / den
-        step = p * c / den
-        p_new = p / den
-        if active is None:
-            self.theta += step
-            self.p = p_new
+        den = p * a
+        den += 1.0
+        pc = p * c
+        e *= e
+        e *= sc
+        nis = np.add.reduce(e, 0)
+        c *= pc
+        c /= den
+        nis -= c                                          # e^T S^-1 e - p c^2 / (1 + p a)
+        self.nis = nis
+        pc /= den                                         # the step p c / (1 + p a)
+        theta = self.theta
+        if active is None or np.count_nonzero(active) == self.k:
+            theta += pc
+            np.divide(p, den, out=p)
         else:
-            self.theta += np.where(active, step, 0.0)
-            self.p = np.where(active, p_new, p)
-        np.clip(self.theta, self.lower, self.upper, out=self.theta)
+            np.add(theta, pc, out=theta, where=active)
+            np.divide(p, den, out=p, where=active)
+        np.maximum(theta, self.lower, out=theta)          # = np.clip, without its overhead
+        np.minimum(theta, self.upper, out=theta)
         return self.nis
 
 

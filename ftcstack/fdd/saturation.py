@@ -32,7 +32,9 @@ No fault identification here: the loss of authority is *inferred from saturation
 Cost (octo, CPU time per call on the 2-core dev box, a loaded machine): one LP ~10 us; a(t)
 is recomputed every ``FD_SAT_DIV`` ticks (default 2: 125 Hz at a 250 Hz loop), T_min at 25 Hz
 (4 LPs) and only when the tracking error or rate is not negligible: the monitor costs ~15 us per
-tick in hover and ~25-30 us in saturated flight (mean). The mixer's direction policies add one
+tick in hover and ~25-30 us in saturated flight (mean; median in hover ~6 us replayed, ~15-20 us
+in flight, after the parameters are read once per tick, the LP rows are a slice, not a fancy
+index, and the window a list). The mixer's direction policies add one
 LP (policy 1) or two (policy 2) on the saturated ticks only.
 """
 
@@ -88,6 +90,9 @@ class AttainableTorque:
         n = self.n_a
         rows = self.axes + ((THRUST_ROW,) if self.at_thrust else ())
         self._rows = np.array(rows, dtype=np.intp)
+        #: the same rows as a slice when they are contiguous (a view: no fancy-index copy)
+        self._row_sel = slice(rows[0], rows[-1] + 1) if rows == tuple(range(rows[0], rows[-1] + 1)) \
+            else self._rows
         self._a = np.zeros((len(rows), n + 1))
         m = n + 1 + len(rows)
         self._bu = np.zeros(m)
@@ -119,7 +124,7 @@ class AttainableTorque:
         n = self.n_a
         k = len(self.axes)
         a = self._a
-        a[:, :n] = b_eff[self._rows]
+        a[:, :n] = b_eff[self._row_sel]
         a[:k, n] = -direction
         self._bu[:n] = u_max
         self._bl[:n] = u_min
@@ -193,12 +198,12 @@ class EffectiveDepth:
         self.dt_s = float(dt_s)
         self.r = float(r)
         self.n = max(1, int(round(window_s / dt_s)))
-        self._buf = np.zeros(self.n)
+        self._buf = [0.0] * self.n       # a list: per-sample access is cheaper than numpy's
         self._i = 0
         self._sum = 0.0
 
     def reset(self) -> None:
-        self._buf.fill(0.0)
+        self._buf = [0.0] * self.n
         self._i = 0
         self._sum = 0.0
 
@@ -216,7 +221,7 @@ class EffectiveDepth:
         i += 1
         if i == self.n:
             i = 0
-            self._sum = float(self._buf.sum())      # no drift of the running sum
+            self._sum = float(np.add.reduce(np.array(self._buf)))  # no drift of the running sum
         self._i = i
         return self.value
 
@@ -321,8 +326,9 @@ class SaturationMonitor:
 
     def step(self, now_us: int, virtual_cmd, allocator_status) -> SaturationState:  # noqa: ANN001
         """One tick on the last virtual demand and allocator status (None = not flying)."""
-        window_s = self._p("FD_SAT_WIN", 3.0)
-        r = self._p("FD_SAT_R", 2.0)
+        cfg = self._cfg
+        window_s = cfg.get("FD_SAT_WIN", 3.0)
+        r = cfg.get("FD_SAT_R", 2.0)
         w = self._window
         if w is None or w.window_s != window_s or w.r != r:
             w = self._window = EffectiveDepth(window_s, self.dt_s, r)
@@ -332,20 +338,20 @@ class SaturationMonitor:
         self._last_us = now_us
         tick = self._tick
         self._tick = tick + 1
-        mode = 1 if self._p("FD_SAT_AXES", 0.0) >= 1.0 else 0
+        mode = 1 if cfg.get("FD_SAT_AXES", 0.0) >= 1.0 else 0
         flying = virtual_cmd is not None and allocator_status is not None
         geo = self._bounds() if flying else None
         if geo is None:
             self.depth = 0.0
             self.min_time_s = math.nan
         else:
-            div = max(1, int(self._p("FD_SAT_DIV", 2.0)))
+            div = max(1, int(cfg.get("FD_SAT_DIV", 2.0)))
             if tick % div == 0:
                 self.depth = self._depth(geo, virtual_cmd.v, mode)
             if tick % self._tmin_div == 0:
                 self.min_time_s = self._min_time(geo, virtual_cmd.v, mode)
         self.depth_eff = w.update(self.depth, dt)
-        self.gain = cutback_gain(self.depth_eff, self._p("MC_DFTC_KMIN", 0.2))
+        self.gain = cutback_gain(self.depth_eff, cfg.get("MC_DFTC_KMIN", 0.2))
         self.state = SaturationState(self.depth, self.depth_eff, self.gain, self.min_time_s)
         return self.state
 
@@ -353,9 +359,8 @@ class SaturationMonitor:
         """a = |tau_c| / s*(tau_c direction), capped at FD_SAT_AMAX."""
         b_eff, u_min, u_max = geo
         a_max = self._p("FD_SAT_AMAX", 10.0)
-        axes = SAT_AXES[mode]
-        tau = v[list(axes)]
-        norm = float(np.linalg.norm(tau))
+        tau = v[:len(SAT_AXES[mode])]                       # rows (0, 1) or (0, 1, 2)
+        norm = math.sqrt(float(tau.dot(tau)))               # = np.linalg.norm(tau)
         if not math.isfinite(norm):
             return a_max
         if norm < 1e-9:

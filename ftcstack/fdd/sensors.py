@@ -212,7 +212,8 @@ class ImuStepMonitor:
     def z_bound(self, k: int) -> float:
         """max |z| over sensor ``k``'s axes with q = 1 (an upper bound of the t statistic)."""
         d, s = self.d, self.z_scale
-        return max(abs(d[i] * s[i]) for i in range(3 * k, 3 * k + 3))
+        i = 3 * k                                   # unrolled: this runs twice a tick
+        return max(abs(d[i] * s[i]), abs(d[i + 1] * s[i + 1]), abs(d[i + 2] * s[i + 2]))
 
 
 class _StepEvent:

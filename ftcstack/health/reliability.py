@@ -41,16 +41,31 @@ weight = used less), parameter ``CA_REL_MODE``:
      W^-2 B^T (B W^-2 B^T)^-1 v, on the demand's mean *and* second moments C = E[v v^T], so
      the mean square load m_i = (P C P^T)_ii / T_max^2 counts the spread of the loads that the
      weights also distribute (in closed loop that spread decides between near-equal plans);
-     analytic gradients, SLSQP from stage 1's weights and the heuristic's (so it is never
-     worse than the heuristic on the model), afterwards warm-started from the weights in use
-     for a few iterations each period. Stage 1 runs again when the live actuators change.
+     analytic gradients, SLSQP from stage 1's weights and the heuristic's, afterwards
+     warm-started from the weights in use for a few iterations each period. The best of the
+     SLSQP results, the starts and W_u = I is kept, so a plan is never worse than the
+     heuristic or the unweighted mixer on this objective (a truncated SLSQP run can end above
+     its start). Unsaturated, P(W) v *is* the allocator's solution (its exact QP without
+     active bounds), so the objective is the one the report evaluates, on the last period's
+     demand. Stage 1 runs again when the live actuators change.
+
+  The first plan is made before any flight, for the hover demand ``prior_demand`` = m g
+  (:meth:`ReliabilityMonitor.from_airframe`), and until a plan exists mode 2 uses the
+  heuristic's weights: the optimal mode had lost to the heuristic in closed loop only because
+  it flew its first ~4 s (takeoff, the largest thrust) unweighted, waiting for the first
+  period's demand.
 
   What the model says: in series the more reliable actuators carry more; inside a parallel
   (coaxial) pair the optimum can load the *weaker* motor more (REFERENCE §003's check), because
   the pair fails only if both fail and loading an already likely-to-fail motor costs the pair
-  little. With small lambda T (lambda ~ 1e-5 /s, T of hours or less) ln(1 - R(u)) is convex in u
-  and an even split inside a pair with equal rates is optimal; the load then moves between the
-  arms (the X8's one force-free "saddle" direction: one diagonal up, the other down).
+  little: d ln Q_i / dx_i = 1 / (e^x_i - 1), so per unit of exposure the motor with the larger
+  x_i = lambda_i T is the cheaper one to load, which outweighs its larger lambda0_i once
+  lambda T is of order 1 (Qball-like rates 1e-3 / 3e-3 /s over 300 s). With small lambda T
+  (lambda ~ 1e-5 /s, T of hours or less) ln(1 - R(u)) is convex in u and an even split inside
+  a pair with equal rates is optimal; the load then moves between the arms (the X8's one
+  force-free "saddle" direction: one diagonal up, the other down), as the heuristic does too,
+  and the optimum differs from it only in who takes the yaw balance (~3e-5 of R_g at 40,000 s
+  with the shipped rates; tests/test_reliability.py's closed-loop tests, docs/ARCHITECTURE.md).
 
 Weight changes are blended in with time constant ``CA_REL_W_TAU`` (no step in the rotor
 thrusts). The :class:`ReliabilityReport` is published at the task rate.
