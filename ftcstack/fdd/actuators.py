@@ -334,7 +334,6 @@ class ActuatorFdd:
         armed = sd - sd == 0.0 or bool(np.all(np.isfinite(duty)))     # finite sum: all finite
         esc = frame.esc if armed else None
         z = self._z
-        n = self.n
         if armed:
             # rotor speed and thrust at the commanded duty (nominal motor, measured voltage)
             dv, sq = self._dv, self._sq
