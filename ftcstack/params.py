@@ -203,6 +203,8 @@ PARAMS: tuple[Param, ...] = (
     _p("FD_TH_MIN", "REAL32", 0.15, 0.01, 1.0, "", "Actuator FDD: smallest thrust loss isolated"),
     _p("FD_R_TRQ", "REAL32", 0.02, 0.0, 10.0, "N m", "Actuator FDD: unmodelled torque noise (1 sigma)"),
     _p("FD_R_THR", "REAL32", 0.6, 0.0, 100.0, "N", "Actuator FDD: unmodelled thrust noise (1 sigma, aero)"),
+    _p("FD_WIND_SD", "REAL32", 1.0, 0.0, 20.0, "m/s",
+       "Actuator FDD: unknown vertical-wind change (1 sigma) whose drag enters the thrust residual"),
     _p("FD_R_REL", "REAL32", 1.0, 0.0, 10.0, "",
        "Actuator FDD: scale of the relative model error (airframe perturbation bounds)"),
     _p("FD_SETTLE_T", "REAL32", 0.3, 0.0, 10.0, "s", "Actuator FDD: estimate settled over this window = accepted"),

@@ -8,7 +8,10 @@
 
    predicted from the stack's own last command: rotor thrust u_cmd = thrust_at_duty(duty, V)
    (the nominal BLDC model at the measured voltage) through the nominal first-order motor lag,
-   ``v_pred = B_nom u_lag``. Both pass the same first-order low-pass (FD_LPF_HZ);
+   ``v_pred = B_nom u_lag``; a spin-up the ESC phase-current limit slows (``motor.
+   esc_current_limit_a``: (d V - K_E w) / R > i_max) rises at the nominal rotor's limited rate
+   J w' = K_E i_max - k_Q w^2 - D_f w instead (speed and thrust lag alike; the survivors of two
+   dead X8 motors hit it). Both pass the same first-order low-pass (FD_LPF_HZ);
    ``r = v_meas - v_pred``. Its noise R (diagonal) = sensor noise through the filter + an
    unmodelled floor (FD_R_TRQ, FD_R_THR) + the airframe's declared relative model error
    (perturbation bounds: inertia + k_T on torques, mass + k_T on thrust, times FD_R_REL) on the
@@ -36,7 +39,9 @@
    accepted at the upper bound that every estimate of the last FD_SETTLE_T/6 supports, once that
    bound is 2 FD_SETTLE_TOL below the value in use (the mixer never assumes more thrust than the
    recent evidence allows); at isolation the isolating filter's estimate plus one sigma is
-   accepted this way at once. With ESC telemetry, a motor that draws no current while commanded
+   accepted this way at once. The published estimate is the smoothed one the settle test uses
+   (0 for a motor latched dead). With ESC telemetry, a motor that draws no current (|I| small:
+   a connected rotor braked to a lower speed draws a regenerative one) while commanded
    above idle and turning slower than commanded for FD_ESC_DEAD_T is dead (0) at once. A
    parameter whose actuator is
    commanded (almost) nothing is unobservable and is held (a dead motor stays latched); an
@@ -141,6 +146,19 @@ class ActuatorFdd:
         self._w4a = 4.0 * self._wa
         self._wbb = self._wb * self._wb
         self._kt = float(self.motor.kt)
+        # ESC phase-current limit (the plant's ESC: d <= (i_max R + K_E w) / V): a spin-up
+        # whose phase current (d V - K_E w) / R would exceed i_max is slowed to the nominal
+        # rotor's J w' = K_E i_max - k_Q w^2 - D_f w, J from the time constant at hover as the
+        # plant derives it: tau = J / (K_E^2 / R + 2 k_Q w_hover + D_f)
+        self._ke = ke
+        self._i_lim_r = mc.esc_current_limit_a * mc.resistance_ohm
+        eta_kt = sum(r.thrust_efficiency for r in airframe.rotors) * mc.kt_n_s2_rad2
+        w_hover = math.sqrt(airframe.mass_kg * G0 / eta_kt)
+        j_rotor = mc.time_constant_s * (ke * ke / mc.resistance_ohm
+                                        + 2.0 * mc.kq_nm_s2_rad2 * w_hover + mc.friction_nm_s_rad)
+        self._acc_i = ke * mc.esc_current_limit_a / j_rotor   # rad/s^2 at the current limit
+        self._acc_q = mc.kq_nm_s2_rad2 / j_rotor
+        self._acc_f = mc.friction_nm_s_rad / j_rotor
         self.hover_u_n = airframe.mass_kg * G0 / float(np.sum(self.b[3]))
         self._u_obs = 0.3 * self.hover_u_n          # a rotor below this thrust is unobservable
         self._t_air = 0.5 * self.mass_kg * G0       # predicted thrust above this = airborne
@@ -175,6 +193,7 @@ class ActuatorFdd:
         self.lag_err_s = pert.motor_time_constant * self.tau_m_s * rel
         self._r_trq = p("FD_R_TRQ", 0.02)
         self._r_thr = p("FD_R_THR", 0.6)
+        self.wind_sd = p("FD_WIND_SD", 1.0)
         self._configure(self.dt_s)
         self.reset()
 
@@ -224,6 +243,8 @@ class ActuatorFdd:
         self._sq = np.zeros(n)
         self._bind_views()
         self._zeros = np.zeros(n)
+        self._zeros2 = np.zeros(2 * n)
+        self._lim = np.zeros(n)
         self._ones = np.ones(n)
         # the 4-channel residual chain (Python floats)
         self.pred_prev = [0.0] * 4
@@ -350,21 +371,26 @@ class ActuatorFdd:
             w_exp /= sq
             np.multiply(w_exp, self._kt, out=u_cmd)
             u_cmd *= w_exp
-            # motor lag of the thrust (and of the speed, for the ESC check): one call on both
-            if esc is not None:
-                tmp = self._v_tmp2
-                lag = self._v_lag2
-                np.subtract(self._lag_in, lag, out=tmp)
+            # motor lag of the thrust and of the speed (the ESC check, the current limit): one
+            # call on both
+            tmp = self._v_tmp2
+            lag = self._v_lag2
+            np.subtract(self._lag_in, lag, out=tmp)
+            # phase current at the commanded duty and the lagged speed over the ESC limit?
+            lim = self._lim
+            np.multiply(self.w_lag, self._ke, out=lim)
+            np.subtract(dv, lim, out=lim)
+            if lim.max() > self._i_lim_r:
+                self._current_limited(lim > self._i_lim_r, tmp, dt_lag=dt)
             else:
-                tmp = self._v_tmp1
-                lag = self.u_lag
-                np.subtract(u_cmd, lag, out=tmp)
+                tmp *= self.a_m
+                lag += tmp
         else:
-            tmp = self._v_tmp1
-            lag = self.u_lag
-            np.subtract(self._zeros, lag, out=tmp)
-        tmp *= self.a_m
-        lag += tmp
+            tmp = self._v_tmp2
+            lag = self._v_lag2
+            np.subtract(self._zeros2, lag, out=tmp)
+            tmp *= self.a_m
+            lag += tmp
 
         # ---- measured virtual input (nominal airframe), Python floats for the 3-vectors
         gp = self.gyro_prev if self.gyro_prev is not None else gyro
@@ -411,6 +437,10 @@ class ActuatorFdd:
             ps[i] += a_slow * (pf - ps[i])
             dev = rho[i] * (pf - ps[i])
             r_var[i] = r0[i] + dev * dev + lg * lg
+        # the thrust channel's drag uses the ground velocity: an unknown change of the vertical
+        # wind (a gust faster than the disturbance state adapts) adds d(drag)/du * sigma_w
+        kw = (self.c_lin_z + 2.0 * self.c_quad_z * abs(u_bz)) * self.wind_sd
+        r_var[3] += kw * kw
 
         # ---- ESC evidence (direct)
         if esc is not None:
@@ -532,8 +562,10 @@ class ActuatorFdd:
             else:
                 self.stat_gyro += a * (0.25 * (ch[0] + ch[1] + ch[2] + wn[3]) - self.stat_gyro)
                 self.stat_accel += a * (0.25 * (wn[0] + wn[1] + wn[2] + ch[3]) - self.stat_accel)
-        # the actuator-group filter (all theta together), while a fault is pending
-        if over or (self.detected and not iso_any):
+        # the actuator-group filter (all theta together), while a fault is pending and none is
+        # isolated yet (with an actuator isolated the group's flag is set by the isolation, and
+        # the single-actuator filters alone decide a second isolation)
+        if (over or self.detected) and not iso_any:
             if h is None:
                 h = self._neg_b * self.u_f
             if not self.group_active:
@@ -709,6 +741,26 @@ class ActuatorFdd:
                 self.esc_seen[j] = False
                 self.events.append(f"motor {j + 1}: recovered, effectiveness 1.00")
 
+    def _current_limited(self, limited: np.ndarray, dz: np.ndarray, dt_lag: float) -> None:
+        """The lag step of a tick where the ESC current limit binds on some rotor (``limited``):
+        the first-order step ``a_m dz`` (dz = [u_cmd - u_lag, w_exp - w_lag]), except that a
+        limited rotor's speed rises at most at the nominal rotor's current-limited rate
+        w' = (K_E i_max - k_Q w^2 - D_f w) / J (one Euler step) and its thrust is at most
+        k_T w^2 of that speed."""
+        n = self.n
+        dz *= self.a_m
+        self._v_lag2 += dz
+        u_lag, w_lag = self.u_lag, self.w_lag
+        kt = self._kt
+        for j in np.flatnonzero(limited).tolist():
+            w0 = float(w_lag[j] - dz[n + j])
+            w_max = w0 + dt_lag * (self._acc_i - (self._acc_q * w0 + self._acc_f) * w0)
+            if w_lag[j] > w_max:
+                w_lag[j] = w_max
+            u_max = kt * w_lag[j] * w_lag[j]
+            if u_lag[j] > u_max:
+                u_lag[j] = u_max
+
     def _esc_step(self, speed: np.ndarray, duty: np.ndarray, dt: float, in_air: bool,
                   current_a: np.ndarray | None = None) -> None:
         """Measured rotor speed against the nominal motor's at the commanded duty (lagged in
@@ -742,7 +794,9 @@ class ActuatorFdd:
                 t_dead = self.esc_dead_t
                 for j in range(n):
                     c = cur[j]
-                    if sl[j] and c - c == 0.0 and c < thr and du[j] > on:
+                    # |c|: an open motor carries no current either way; a connected one the
+                    # ESC brakes towards a lower speed carries a regenerative (negative) one
+                    if sl[j] and c - c == 0.0 and -thr < c < thr and du[j] > on:
                         ds[j] += dt
                     else:
                         ds[j] = 0.0
@@ -802,12 +856,14 @@ class ActuatorFdd:
 
     def _publish(self) -> ActuatorDiagnosis:
         bank = self.bank
+        # the estimate published is the smoothed one the settle test uses (the raw per-tick
+        # theta carries the random walk that lets it follow a step); a latched dead motor is 0
         if self.detected or self.t_over > 0.0:               # every hypothesis running
-            eff = 1.0 - bank.theta
+            eff = np.where(self._accept_ok, self.e_smooth, 0.0)
             std = np.sqrt(bank.p)
         elif self._iso_any:                                  # idle hypotheses report healthy
             iso = self.isolated
-            eff = 1.0 - np.where(iso, bank.theta, 0.0)
+            eff = np.where(iso, np.where(self._accept_ok, self.e_smooth, 0.0), 1.0)
             std = np.where(iso, np.sqrt(bank.p), 0.0)
         else:
             eff = self._ones.copy()

@@ -35,7 +35,9 @@ peak of z above FD_STEP_K, i.e. N + 1 ticks after it happened (68 ms at 250 Hz),
 re-opened, :meth:`AttitudePositionEkf.reset_bias`) and the filter refines it. The same ``q``,
 The noise-level (burst) residual is the third difference of each axis (blind to any quadratic
 over 4 samples, std sqrt(20) sigma for white noise), mean square over 0.5 s against the data
-sheet's. Both only in the air and above 1 m (touchdown and ground contact make jumps).
+sheet's. Both only in the air and above 1 m (touchdown and ground contact make jumps); the
+innovation residuals too (on the ground the EKF dead-reckons against the contact forces: its
+velocity drifted ~0.6 m/s^2 after touchdown until the GPS gate failed, a false GPS fault).
 
 Innovation residuals come from the EKF's gates (``*_test_ratio`` = d^2 / gate). A single
 aiding sensor's fault moves its own innovation only; an inertial error moves several at once
@@ -304,7 +306,11 @@ class SensorFdd:
         """One tick: residuals from ``frame`` and the EKF's health, debounce, act, report."""
         raw: set[int] = set()
         self._imu_residuals(now_us, frame, est, ekf, in_air, raw)
-        self._aiding_residuals(now_us, frame, ekf, raw)
+        # innovations only in the air above GROUND_M: on the ground the contact forces hold the
+        # vehicle while the EKF still dead-reckons (measured: its velocity drifts ~0.6 m/s^2
+        # after touchdown until the GPS gate fails, a false "gps inconsistent")
+        airborne = in_air and est is not None and -float(est.pos_ned_m[2]) > self.GROUND_M
+        self._aiding_residuals(now_us, frame, ekf, raw, airborne)
         changed = self._debounce(now_us, raw)
         return self._diagnose(now_us, ekf, changed)
 
@@ -391,7 +397,8 @@ class SensorFdd:
                            f"bias re-estimated")
 
     # ------------------------------------------------------------------ GPS, baro, mag
-    def _aiding_residuals(self, now_us: int, frame: SensorFrame, ekf, raw: set[int]) -> None:  # noqa: ANN001
+    def _aiding_residuals(self, now_us: int, frame: SensorFrame, ekf, raw: set[int],  # noqa: ANN001
+                          airborne: bool = True) -> None:
         gps = frame.gps
         if gps is not None and gps.fix_type >= 3 and math.isfinite(gps.lat_deg) \
                 and math.isfinite(gps.lon_deg) and math.isfinite(gps.alt_amsl_m):
@@ -427,7 +434,8 @@ class SensorFdd:
 
         # innovation signatures (EKF gates): one aiding sensor alone = that sensor; several =
         # the common element, the inertial prediction (not isolated)
-        if ekf is None or not (getattr(ekf, "aligned", False) and getattr(ekf, "origin_set", False)):
+        if not airborne or ekf is None or not (getattr(ekf, "aligned", False)
+                                               and getattr(ekf, "origin_set", False)):
             return
         gps_bad = gps_fresh and (ekf.gps_hpos_test_ratio > 1.0 or ekf.gps_vel_test_ratio > 1.0)
         baro_bad = baro_fresh and _IDX["baro_stuck"] not in raw and ekf.baro_test_ratio > 1.0
