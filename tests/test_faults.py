@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import signal
 import socket
 import subprocess
 import sys
@@ -22,6 +21,7 @@ import pytest
 from pymavlink.dialects.v20 import common as C
 
 from ftcstack.config import load_airframe
+from ftcstack.cli import _stop_vehicle
 from ftcstack.flightlog import read_log
 from ftcstack.mavlink.links import MemoryLink
 from ftcstack.sitl import SitlVehicle, log_columns
@@ -525,12 +525,7 @@ def test_gcs_inject_full_form_on_a_launched_vehicle(tmp_path: Path) -> None:
         r = _tool(url + ["--unit", "gyro", "--type", "off", "--prop"])
         assert r.returncode == 2 and "--prop" in r.stderr
     finally:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout=60)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        _stop_vehicle(proc)                 # SIGTERM by pid, wait for the log, kill after 60 s
     _, meta = read_log(log)
     events = [e[1] for e in meta["events"] if e[1].startswith("fault")]
     for want in ["fault injected: esc_telemetry off", "fault cleared: esc_telemetry off",
