@@ -496,13 +496,14 @@ class AirframeConfig:
 
 # --------------------------------------------------------------------------- where files live
 
-REPO_CONFIGS = Path(__file__).resolve().parent.parent / "configs"
-PACKAGED_CONFIGS = Path(__file__).resolve().parent / "data"
+#: airframes, scenarios and plant tables: package data (``ftcstack/configs``; the checkout's
+#: top-level ``configs`` is a link to it), so a non-editable install flies too
+PACKAGED_CONFIGS = Path(__file__).resolve().parent / "configs"
 
 
 def configs_dir() -> Path:
-    """The configs/ folder of a source checkout, else the copy bundled in the package."""
-    return REPO_CONFIGS if (REPO_CONFIGS / "vehicles").is_dir() else PACKAGED_CONFIGS
+    """The package's configs folder (vehicles/, scenarios/, plants/)."""
+    return PACKAGED_CONFIGS
 
 
 def airframe_path(name_or_path: str | Path) -> Path:

@@ -22,7 +22,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ftcstack.fleet.analysis import FleetTrace, d_max, d_min, load_fleet, speed_spread
+from gcs_tools.fleet_analysis import FleetTrace, d_max, d_min, load_fleet, speed_spread
 
 #: the speed spread the flock is taken as converged below, m/s
 SPREAD_LINE_M_S = 0.2

@@ -22,7 +22,7 @@ import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
-CLI = [sys.executable, "-m", "ftcstack.cli"]
+CLI = [sys.executable, "-m", "ftcstack.apps.cli"]
 RESERVED_PORTS = {14540, 14541, 14550, 50051}
 _handed_out: set[int] = set()
 

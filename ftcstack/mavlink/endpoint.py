@@ -143,7 +143,7 @@ class LinkState:
 
 
 class MavlinkEndpoint:
-    """MAVLink for one vehicle. ``vehicle`` is the :class:`ftcstack.sitl.SitlVehicle` (the
+    """MAVLink for one vehicle. ``vehicle`` is the :class:`ftcstack.harness.sitl.SitlVehicle` (the
     endpoint reads its autopilot's topics; failure injection goes through
     ``vehicle.inject_failure``, the documented SITL hook)."""
 

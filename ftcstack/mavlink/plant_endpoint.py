@@ -5,7 +5,7 @@ vehicle-level subset a ground tool needs from a rig that is not a multirotor:
 
 * streams: HEARTBEAT 1 Hz (MAV_TYPE of the plant, autopilot PX4, custom mode OFFBOARD while the
   closed loop runs (armed), MANUAL otherwise), SYS_STATUS 2 Hz, ATTITUDE 20 Hz (the plant's
-  angles mapped onto roll / pitch / yaw, see ftcstack/plant_sitl.py), GLOBAL_POSITION_INT 2 Hz
+  angles mapped onto roll / pitch / yaw, see ftcstack/harness/plant_sitl.py), GLOBAL_POSITION_INT 2 Hz
   and HOME_POSITION on request (the rig sits at PX4 SITL's home), EXTENDED_SYS_STATE 1 Hz,
   NAMED_VALUE_FLOAT 2 Hz (the stack's status: estimates, fault estimates; names cut to 10
   characters), AUTOPILOT_VERSION on request;
@@ -67,7 +67,7 @@ def short_names(keys: tuple[str, ...] | list[str]) -> dict[str, str]:
 
 
 class PlantMavlinkEndpoint(MavlinkEndpoint):
-    """MAVLink for a :class:`ftcstack.plant_sitl.PlantSitlVehicle` (see the module docstring)."""
+    """MAVLink for a :class:`ftcstack.harness.plant_sitl.PlantSitlVehicle` (see the module docstring)."""
 
     def __init__(self, vehicle: Any, links: list[Link], sysid: int = 1,
                  params_path: str | Path | None = None) -> None:  # noqa: D107 - no super(): no multirotor

@@ -8,7 +8,7 @@ be checked bit for bit against digests recorded before it (``tests/data/golden_f
 Regenerate (only when a change is meant to alter a flight, and say which columns and why in
 the commit message)::
 
-    python -m tests.flight.golden_flights --write
+    python tests/flight/golden_flights.py --write
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ def column_digests(cols: dict[str, np.ndarray], events: list) -> dict[str, str]:
 def _square(name: str) -> Callable[[], tuple[dict, list]]:
     def run() -> tuple[dict, list]:
         from ftcstack.config import load_airframe
-        from ftcstack.sitl import fly_square
+        from ftcstack.harness.sitl import fly_square
         sim, _, _ = fly_square(load_airframe(name), seed=SQUARE_SEED)
         return sim.log.as_dict(), list(sim.log.events)
     return run
@@ -52,7 +52,7 @@ def _square(name: str) -> Callable[[], tuple[dict, list]]:
 
 def _scenario(name: str, seed: int) -> Callable[[], tuple[dict, list]]:
     def run() -> tuple[dict, list]:
-        from ftcstack.scenario import run_scenario
+        from ftcstack.harness.scenario import run_scenario
         res = run_scenario(name, seed=seed)
         return res.log.as_dict(), list(res.log.events)
     return run

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.flight.golden_flights import column_digests, flights, load_reference
+from golden_flights import column_digests, flights, load_reference
 
 #: (flight key, column) -> why a deliberate change alters it
 CHANGED_ON_PURPOSE: dict[tuple[str, str], str] = {}

@@ -1,0 +1,7 @@
+"""``python -m ftcstack``: the command line."""
+
+import sys
+
+from ftcstack.apps.cli import main
+
+sys.exit(main())

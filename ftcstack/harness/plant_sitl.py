@@ -1,0 +1,274 @@
+"""SITL wiring of the papers' own plants (issue 7): a plant from vehicles/ and its stack from
+ftcstack.papers.stacks, stepped in lockstep like :class:`ftcstack.harness.sitl.SitlVehicle` (the stack's command
+from sample k applies during k..k+1), logged, and spoken to over MAVLink by
+:class:`ftcstack.mavlink.plant_endpoint.PlantMavlinkEndpoint`, so ``ftcstack launch --airframe
+uuv_npsteering`` is a vehicle that MAVProxy, MAVSDK and pymavlink connect to like a PX4 SITL one.
+
+Each plant is described by a :class:`PlantVehicleSpec` in :data:`PLANT_VEHICLES`: the plant and
+stack classes, the MAVLink vehicle type, the actuator names, how its state maps onto ATTITUDE
+(roll, pitch, yaw) and how a SET_ATTITUDE_TARGET becomes the stack's reference.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from ftcstack.config import load_plant_table
+from ftcstack.harness.flightlog import FlightLog
+from ftcstack.params import ParamStore
+from ftcstack.topics import PlantCommand
+
+
+def _load(target: str) -> Any:
+    mod, name = target.split(":")
+    return getattr(importlib.import_module(mod), name)
+
+
+@dataclass(frozen=True)
+class PlantVehicleSpec:
+    """How one of the papers' plants is a MAVLink vehicle."""
+
+    name: str                      # the plant table (configs/plants/NAME.yaml) = --airframe
+    plant: str                     # "vehicles.module:Class"
+    stack: str                     # "ftcstack.papers.stacks.module:Class"
+    mav_type: int                  # MAV_TYPE of the HEARTBEAT
+    actuators: tuple[str, ...]     # actuator names, in u order (failure instance = index + 1)
+    #: (stack status dict, last PlantSample) -> (roll, pitch, yaw) rad for ATTITUDE
+    attitude: Callable[[dict, Any], tuple[float, float, float]]
+    #: (stack, roll, pitch, yaw) -> "" or why it was refused (SET_ATTITUDE_TARGET)
+    reference: Callable[[Any, float, float, float], str]
+    reference_doc: str = ""        # what SET_ATTITUDE_TARGET sets (docs/MAVLINK.md)
+    stack_opts: dict = field(default_factory=dict)
+
+
+#: filled by the plants that exist in this checkout (see plant_vehicle_names)
+PLANT_VEHICLES: dict[str, PlantVehicleSpec] = {}
+
+
+def register(spec: PlantVehicleSpec) -> None:
+    PLANT_VEHICLES[spec.name] = spec
+
+
+def plant_vehicle_names() -> list[str]:
+    """Names that can be launched: registered and with their plant and stack modules present."""
+    out = []
+    for name, spec in PLANT_VEHICLES.items():
+        mods = [spec.plant.split(":")[0], spec.stack.split(":")[0]]
+        if all(importlib.util.find_spec(m) is not None for m in mods):
+            out.append(name)
+    return out
+
+
+class PlantSitlVehicle:
+    """One of the papers' plants with its stack, one sample per :meth:`tick` (the stack's rate).
+    ``armed`` False: the stack is not stepped and the command is the plant's trim (zeros);
+    arming resets nothing of the plant (like a running rig switched to closed loop)."""
+
+    def __init__(self, spec: PlantVehicleSpec, seed: int = 0, exact_plant: bool = False,
+                 params: ParamStore | None = None, log_rate_hz: float = 20.0) -> None:
+        self.spec = spec
+        self.table = load_plant_table(spec.name)
+        self.plant = _load(spec.plant)(self.table, seed=seed, exact=exact_plant)
+        self.stack = _load(spec.stack).from_table(self.table, ftc=True, **spec.stack_opts)
+        self.params = params if params is not None else ParamStore()
+        self.tick_hz = float(self.stack.tick_hz)
+        self.tick_us = int(round(1e6 / self.tick_hz))
+        self.now_us = 0
+        self.ticks = 0
+        self.armed = False
+        self.n_actuators = len(spec.actuators)
+        self.command = PlantCommand(0, np.zeros(self.n_actuators))
+        self.sample = None
+        self.status: dict = {}
+        self.events: list[str] = []
+        self.endpoint = None
+        truth_keys = sorted(self.plant.truth())
+        self._truth_keys = truth_keys
+        self._status_keys: list[str] | None = None
+        cols = [("t_s", "s", "simulated time since boot"), ("armed", "bool", "closed loop on")]
+        cols += [(f"truth.{k}", "", "plant truth") for k in truth_keys]
+        cols += [(f"u.{a}", "", f"command to {a}") for a in spec.actuators]
+        status = self.stack.status()
+        if not status:                 # a stack that reports only once it has run: ask a copy
+            import copy
+            plant, stack = copy.deepcopy(self.plant), copy.deepcopy(self.stack)
+            stack.step(self.tick_us, plant.step(self.command, self.tick_us))
+            status = stack.status()
+        self._status_keys = sorted(k for k, v in status.items()
+                                   if isinstance(v, (int, float, bool, np.floating)))
+        cols += [(f"stack.{k}", "", "stack status") for k in self._status_keys]
+        self.log = FlightLog(cols, meta={"plant": spec.name, "seed": seed, "tick_hz": self.tick_hz})
+        self.log_divider = max(1, int(round(self.tick_hz / log_rate_hz)))
+
+    @property
+    def t_s(self) -> float:
+        return self.now_us * 1e-6
+
+    def tick(self) -> None:
+        self.now_us += self.tick_us
+        self.sample = self.plant.step(self.command, self.now_us)
+        if self.armed:
+            self.command = self.stack.step(self.now_us, self.sample)
+        else:
+            self.command = PlantCommand(self.now_us, np.zeros(self.n_actuators))
+        self.status = self.stack.status()
+        if self.endpoint is not None:
+            self.endpoint.step(self.now_us)
+        if self.ticks % self.log_divider == 0:
+            self._log_row()
+        self.ticks += 1
+
+    def _log_row(self) -> None:
+        tr = self.plant.truth()
+        row = [self.t_s, float(self.armed)] + [float(tr.get(k, math.nan)) for k in self._truth_keys]
+        row += [float(v) for v in self.command.u]
+        row += [float(self.status.get(k, math.nan)) for k in self._status_keys]
+        r = self.log.new_row()
+        r[:] = row
+
+    # ------------------------------------------------------------------ MAVLink hooks
+    def attach_mavlink(self, links: list, sysid: int = 1, params_path=None):  # noqa: ANN001
+        from ftcstack.mavlink.plant_endpoint import PlantMavlinkEndpoint
+        self.endpoint = PlantMavlinkEndpoint(self, links, sysid=sysid, params_path=params_path)
+        return self.endpoint
+
+    def drain_events(self) -> list[str]:
+        out, self.events = self.events, []
+        return out
+
+    def attitude(self) -> tuple[float, float, float]:
+        return self.spec.attitude(self.status, self.sample)
+
+    def set_reference(self, roll: float, pitch: float, yaw: float) -> str:
+        return self.spec.reference(self.stack, roll, pitch, yaw)
+
+    def inject_failure(self, unit: int, failure_type: int, instance: int, value: float
+                       ) -> tuple[int, str]:
+        """MAV_CMD_INJECT_FAILURE on an actuator: unit 101 (motor = actuator), instance 1..n
+        (0 = all), type 0 OK (clear), 1 OFF, 2 STUCK (locked where it is), 4 WRONG
+        (effectiveness = param4 in [0, 1)). Returns (MAV_RESULT, text)."""
+        from pymavlink.dialects.v20 import common as M
+        if int(unit) != 101:
+            return M.MAV_RESULT_UNSUPPORTED, f"Failure unit {unit} not supported on {self.spec.name}"
+        n = self.n_actuators
+        if not 0 <= int(instance) <= n:
+            return M.MAV_RESULT_DENIED, f"Failure injection: no actuator {instance} (1..{n}, 0 = all)"
+        which = range(n) if int(instance) == 0 else [int(instance) - 1]
+        names = ", ".join(self.spec.actuators[i] for i in which)
+        ftype = int(failure_type)
+        if ftype == 0:
+            self.plant.clear_faults()
+            return M.MAV_RESULT_ACCEPTED, "Failure cleared: all actuators"
+        if ftype == 1:
+            kind, val = "off", math.nan
+        elif ftype == 2:
+            kind, val = "lock", math.nan
+        elif ftype == 4:
+            if not (math.isfinite(value) and 0.0 <= value < 1.0):
+                return M.MAV_RESULT_DENIED, "Failure injection: WRONG needs param4 effectiveness in [0, 1)"
+            kind, val = "effectiveness", float(value)
+        else:
+            return M.MAV_RESULT_UNSUPPORTED, f"Failure type {ftype} not supported on actuators here"
+        for i in which:
+            self.plant.set_actuator_fault(i, kind, val)
+        text = f"Failure injected: {names} {kind}" + (f" {val:.2f}" if kind == "effectiveness" else "")
+        self.log.event(self.t_s, text)          # the ACK's STATUSTEXT says it to the ground
+        return M.MAV_RESULT_ACCEPTED, text
+
+
+# ---------------------------------------------------------------------- the papers' plants
+def _wrap(a: float) -> float:
+    return math.remainder(a, math.tau)
+
+
+def _uuv_attitude(status: dict, sample: Any) -> tuple[float, float, float]:
+    return 0.0, 0.0, _wrap(float(status.get("psi_hat_rad", math.nan)))
+
+
+def _uuv_reference(stack: Any, roll: float, pitch: float, yaw: float) -> str:
+    if not math.isfinite(yaw):
+        return "the UUV takes a heading (yaw)"
+    psi = float(stack.status().get("psi_hat_rad", 0.0))
+    stack.set_reference(psi_ref_rad=psi + _wrap(yaw - psi))   # the short way round
+    return ""
+
+
+register(PlantVehicleSpec(
+    name="uuv_npsteering", plant="vehicles.uuv:UUVSteeringPlant",
+    stack="ftcstack.papers.stacks.uuv_ftc:UUVSteeringFTC", mav_type=12,          # MAV_TYPE_SUBMARINE
+    actuators=("bow_rudder", "stern_rudder"), attitude=_uuv_attitude, reference=_uuv_reference,
+    reference_doc="heading: SET_ATTITUDE_TARGET yaw or MAV_CMD_CONDITION_YAW p1 (deg), flown "
+                  "the short way round as the stack's yaw-rate profile"))
+
+
+def _rlv_attitude(status: dict, sample: Any) -> tuple[float, float, float]:
+    return (float(status.get("phi_rad", math.nan)), float(status.get("theta_rad", math.nan)),
+            _wrap(float(status.get("psi_rad", math.nan))))
+
+
+def _rlv_reference(stack: Any, roll: float, pitch: float, yaw: float) -> str:
+    if not all(math.isfinite(a) for a in (roll, pitch, yaw)):
+        return "the RLV takes a full attitude (roll, pitch, yaw)"
+    if getattr(stack, "aborted", False):
+        return "aborted by the autocommander: attitude held"
+    stack.set_reference([roll, pitch, yaw])
+    return ""
+
+
+register(PlantVehicleSpec(
+    name="rlv_attitude", plant="vehicles.rlv:RLVAttitudePlant",
+    stack="ftcstack.papers.stacks.dftc_attitude:DFTCAttitudeStack", mav_type=9,  # MAV_TYPE_ROCKET
+    actuators=("elevon_L", "elevon_R", "rudder_L", "rudder_R", "rcs_roll", "rcs_pitch", "rcs_yaw"),
+    attitude=_rlv_attitude, reference=_rlv_reference,
+    reference_doc="attitude: SET_ATTITUDE_TARGET roll / pitch / yaw = the commanded Euler angles "
+                  "[phi, theta, psi] (refused after an autocommander abort)"))
+
+
+def _trms_attitude(status: dict, sample: Any) -> tuple[float, float, float]:
+    return (0.0, float(status.get("psi_hat_rad", math.nan)),
+            float(status.get("phi_hat_rad", math.nan)))
+
+
+def _trms_reference(stack: Any, roll: float, pitch: float, yaw: float) -> str:
+    st = stack.status()
+    psi = pitch if math.isfinite(pitch) else float(st.get("psi_ref_rad", 0.0))
+    phi = yaw if math.isfinite(yaw) else float(st.get("phi_ref_rad", 0.0))
+    if not (-1.0 <= psi <= 1.0 and -2.5 <= phi <= 2.5):
+        return "TRMS set-point outside elevation +-1 rad / azimuth +-2.5 rad"
+    stack.set_reference(psi, phi)
+    return ""
+
+
+register(PlantVehicleSpec(
+    name="trms", plant="vehicles.trms:TrmsPlant", stack="ftcstack.papers.stacks.trms_smc:TrmsArftc",
+    mav_type=4,                                                          # MAV_TYPE_HELICOPTER
+    actuators=("main_rotor", "tail_rotor"), attitude=_trms_attitude, reference=_trms_reference,
+    reference_doc="set-points: SET_ATTITUDE_TARGET pitch = elevation psi, yaw = azimuth phi "
+                  "(rad; elevation within +-1, azimuth within +-2.5)"))
+
+
+def _aircraft_attitude(status: dict, sample: Any) -> tuple[float, float, float]:
+    theta = float(sample.y[1]) if sample is not None else 0.0
+    return 0.0, theta, 0.0
+
+
+def _aircraft_reference(stack: Any, roll: float, pitch: float, yaw: float) -> str:
+    if not (math.isfinite(pitch) and abs(pitch) <= math.radians(30.0)):
+        return "flight-path angle (pitch channel) must be within +-30 deg"
+    stack.set_reference(pitch)
+    return ""
+
+
+register(PlantVehicleSpec(
+    name="transport_longitudinal", plant="vehicles.longitudinal:LongitudinalPlant",
+    stack="ftcstack.papers.stacks.ndi_ude:NdiUdeController", mav_type=1,     # MAV_TYPE_FIXED_WING
+    actuators=("elevator", "stabilizer"), attitude=_aircraft_attitude,
+    reference=_aircraft_reference,
+    reference_doc="flight-path angle: SET_ATTITUDE_TARGET pitch = gamma_d (rad, within +-30 deg); "
+                  "ATTITUDE pitch = the measured pitch angle theta"))

@@ -1,0 +1,583 @@
+"""SITL wiring: the only module (with the CLI) that holds both the world (``vehicles``) and the
+stack. It steps the plant and the autopilot in lockstep, logs truth beside the estimate, and
+paces the loop in real time when asked.
+
+Order of one tick at time ``t`` (tick = 1 / IMU rate)::
+
+    frame   = plant.step(command_prev, t)     # world integrates (t - tick, t]
+    command = autopilot.step(t, frame)        # stack reacts; applied during the next tick
+
+so the stack has the one-tick transport delay of a real loop.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Callable
+
+import numpy as np
+
+from ftcstack.autopilot import MultirotorAutopilot
+from ftcstack.clock import LockstepClock
+from ftcstack.commander import MissionItem
+from ftcstack.config import AirframeConfig
+from ftcstack.harness.flightlog import FlightLog
+from ftcstack.params import ParamStore
+from ftcstack.topics import LandedState, NavState
+from vehicles.base import WindConfig, WorldConfig  # noqa: F401 - WindConfig for ftcstack.harness.scenario
+from vehicles.faults import ALLOWED_KINDS, FaultSpec, FaultTarget  # noqa: F401 - ALLOWED_KINDS too
+from vehicles.multirotor import MultirotorPlant
+
+
+def _euler_from_q(q: np.ndarray) -> tuple[float, float, float]:
+    w, x, y, z = q
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+#: the sensors of the fault columns (FaultReport.isolated_sensors names, FaultTarget values)
+SENSOR_NAMES = ("gyro", "accel", "gps", "baro", "mag", "esc_telemetry")
+#: injected faults logged as truth.fault_* beyond the FDD's sensors (no fdd.*_isolated column)
+TRUTH_FAULT_NAMES = SENSOR_NAMES + ("battery", "battery_sensor")
+
+
+def log_columns(n_act: int) -> list[tuple[str, str, str]]:
+    """The columns of a multirotor flight log, in order (see docs/LOG_FORMAT.md)."""
+    cols: list[tuple[str, str, str]] = [("t_s", "s", "simulated time since boot")]
+    ned = ("n", "e", "d")
+    rpy = ("roll", "pitch", "yaw")
+    frd = ("x", "y", "z")
+    for grp, what in (("truth", "true state (plant)"), ("est", "EKF estimate")):
+        cols += [(f"{grp}.pos_{a}_m", "m", f"{what}: position NED rel. home") for a in ned]
+        cols += [(f"{grp}.vel_{a}_m_s", "m/s", f"{what}: velocity NED") for a in ned]
+        cols += [(f"{grp}.{a}_rad", "rad", f"{what}: Euler ZYX angle") for a in rpy]
+        cols += [(f"{grp}.rate_{a}_rad_s", "rad/s", f"{what}: body rate FRD") for a in frd]
+    cols += [(f"est.gyro_bias_{a}_rad_s", "rad/s", "EKF gyro bias") for a in frd]
+    cols += [("est.valid", "bool", "estimate valid")]
+    cols += [(f"truth.rotor{i + 1}_rad_s", "rad/s", f"true rotor {i + 1} speed") for i in range(n_act)]
+    cols += [(f"truth.rotor{i + 1}_thrust_n", "N", f"true rotor {i + 1} thrust") for i in range(n_act)]
+    cols += [("truth.battery_v", "V", "true terminal voltage"),
+             ("truth.battery_a", "A", "true battery current"),
+             ("truth.battery_soc", "1", "true state of charge")]
+    cols += [(f"truth.wind_{a}_m_s", "m/s", "wind NED") for a in ned]
+    cols += [("truth.on_ground", "bool", "resting on the ground")]
+    cols += [(f"sp.pos_{a}_m", "m", "trajectory setpoint position (NaN = free)") for a in ned]
+    cols += [(f"sp.vel_{a}_m_s", "m/s", "trajectory setpoint velocity") for a in ned]
+    cols += [("sp.yaw_rad", "rad", "yaw setpoint")]
+    cols += [(f"sp.att_{a}_rad", "rad", "attitude setpoint (Euler ZYX)") for a in rpy]
+    cols += [("sp.thrust_n", "N", "collective thrust setpoint")]
+    cols += [(f"sp.rate_{a}_rad_s", "rad/s", "body-rate setpoint") for a in frd]
+    axes = ("mx_nm", "my_nm", "mz_nm", "t_n")
+    cols += [(f"v.demand_{a}", a.split("_")[1], "virtual command demanded") for a in axes]
+    cols += [(f"v.achieved_{a}", a.split("_")[1], "virtual command allocated (B u)") for a in axes]
+    cols += [(f"act.thrust{i + 1}_n", "N", f"allocated thrust of rotor {i + 1}") for i in range(n_act)]
+    cols += [(f"act.duty{i + 1}", "1", f"ESC duty command of motor {i + 1} (NaN = stopped)")
+             for i in range(n_act)]
+    cols += [("status.armed", "bool", "armed"),
+             ("status.nav_state", "enum", "NavState (PX4 main << 8 | sub)"),
+             ("status.landed_state", "enum", "MAV_LANDED_STATE"),
+             ("status.mission_seq", "1", "current mission item (-1 none)"),
+             ("sensor.battery_v", "V", "measured battery voltage")]
+    # injected truth (the plant's faults), for scoring
+    cols += [(f"truth.rotor{i + 1}_eff", "1", f"true thrust effectiveness of rotor {i + 1} "
+              "(1 healthy, e, p, 0 off; intermittent 0/1 by phase; NaN stuck)") for i in range(n_act)]
+    cols += [(f"truth.fault_{s}", "bool", f"an injected {s} fault is active") for s in TRUTH_FAULT_NAMES]
+    # the stack's FaultReport (NaN when absent)
+    cols += [("fdd.detected", "bool", "FDD: a fault is flagged (debounced)"),
+             ("fdd.actuator_group", "bool", "FDD: the actuator-group filter fires"),
+             ("fdd.sensor_group", "bool", "FDD: the sensor-group filter fires"),
+             ("fdd.residual_stat", "1", "FDD: normalised residual statistic (NIS / dof)")]
+    cols += [(f"fdd.eff{i + 1}", "1", f"FDD: effectiveness estimate of motor {i + 1}") for i in range(n_act)]
+    cols += [(f"fdd.eff{i + 1}_std", "1", f"FDD: 1-sigma of the estimate of motor {i + 1}")
+             for i in range(n_act)]
+    cols += [(f"fdd.eff{i + 1}_accepted", "1", f"FDD: effectiveness of motor {i + 1} the mixer uses")
+             for i in range(n_act)]
+    cols += [(f"fdd.motor{i + 1}_isolated", "bool", f"FDD: motor {i + 1} isolated as faulty")
+             for i in range(n_act)]
+    cols += [(f"fdd.{s}_isolated", "bool", f"FDD: {s} isolated as faulty") for s in SENSOR_NAMES]
+    cols += [("fdd.sat_depth", "1", "FDD: depth of saturation a(t) (REFERENCE §000)"),
+             ("fdd.sat_depth_eff", "1", "FDD: moving-window effective depth a_eff"),
+             ("fdd.cutback_gain", "1", "FDD: DFTC cutback gain K_eff"),
+             ("fdd.min_time_s", "s", "FDD: minimum-time indicator T_min")]
+    # the ReliabilityReport (NaN when absent)
+    cols += [(f"rel.motor{i + 1}_R", "1", f"reliability R_i of motor {i + 1}") for i in range(n_act)]
+    cols += [("rel.R_g", "1", "system reliability R_g (reliability block diagram)"),
+             ("rel.R_g_horizon", "1", "R_g extrapolated to the horizon"),
+             ("rel.horizon_s", "s", "reliability horizon t_m")]
+    cols += [(f"rel.motor{i + 1}_weight", "1", f"mixer weight W_u of motor {i + 1}") for i in range(n_act)]
+    # the battery monitor's BatteryHealth (NaN before its first estimate) beside the plant's
+    # battery truth (NaN where the plant does not model it)
+    cols += [("bat.soc", "1", "battery monitor: EKF state of charge"),
+             ("bat.soc_std", "1", "battery monitor: 1-sigma of the SoC"),
+             ("bat.soc_cc", "1", "battery monitor: coulomb-counted SoC (same initial guess)"),
+             ("bat.soh", "1", "battery monitor: state of health (capacity / nominal)"),
+             ("bat.v_d", "V", "battery monitor: RC-branch voltage V_d"),
+             ("bat.r_int", "ohm", "battery monitor: internal resistance in use"),
+             ("bat.eod_soc", "1", "battery monitor: SoC at the end of discharge (cut-off under load)"),
+             ("bat.fe_s", "s", "battery monitor: predicted flight endurance (takeoff to end of discharge)"),
+             ("bat.rmt_s", "s", "battery monitor: predicted remaining time to end of discharge"),
+             ("bat.remaining", "1", "battery monitor: remaining fraction (BATTERY_STATUS remaining)"),
+             ("bat.warning", "enum", "battery monitor: 0 ok, 1 low, 2 critical, 3 emergency"),
+             ("bat.consumed_mah", "mAh", "battery monitor: charge drawn since boot (measured)"),
+             ("bat.faults", "bitmask", "battery monitor: MAV_BATTERY_FAULT bits")]
+    cols += [("truth.battery_v_d", "V", "true RC-branch voltage V_d"),
+             ("truth.battery_ocv", "V", "true open-circuit voltage (pack)"),
+             ("truth.battery_soh", "1", "true state of health of the installed pack"),
+             ("truth.battery_capacity_ah", "Ah", "true present capacity")]
+    return cols
+
+
+#: number of bat.* columns and of the extra truth.battery_* columns (the end of a row)
+_N_BAT_COLS, _N_BAT_TRUTH_COLS = 13, 4
+
+
+@dataclass
+class FlightResult:
+    """What a finished run hands back (the log plus a few figures)."""
+
+    log: FlightLog
+    sim_time_s: float
+    wall_time_s: float
+    ticks: int
+    events: list[tuple[float, str]] = field(default_factory=list)
+    touchdown_speed_m_s: float = float("nan")
+
+
+class SitlVehicle:
+    """One simulated vehicle: plant + autopilot + log. ``tick()`` advances one loop period."""
+
+    def __init__(self, airframe: AirframeConfig, world: WorldConfig | None = None,
+                 params: ParamStore | None = None, log_rate_hz: float = 50.0,
+                 keep_samples: bool = False) -> None:
+        self.airframe = airframe
+        self.world = world or WorldConfig()
+        self.plant = MultirotorPlant(airframe, self.world)
+        self.autopilot = MultirotorAutopilot(airframe, params, keep_samples=keep_samples)
+        self.tick_us = self.autopilot.tick_us
+        n = self.autopilot.n_actuators
+        self.log = FlightLog(log_columns(n), meta={
+            "airframe": airframe.name, "seed": self.world.seed,
+            "exact_plant": self.world.exact_plant, "tick_hz": self.autopilot.tick_hz,
+            "physics_rate_hz": self.world.physics_rate_hz, "log_rate_hz": log_rate_hz,
+            "home": [self.world.home_lat_deg, self.world.home_lon_deg, self.world.home_alt_amsl_m],
+        })
+        self.log_divider = max(1, int(round(self.autopilot.tick_hz / log_rate_hz)))
+        self.now_us = 0
+        self.ticks = 0
+        self.plant_ns: list[int] = []
+        self.autopilot_ns: list[int] = []
+        self.endpoint_ns: list[int] = []
+        #: the MAVLink endpoint, when the vehicle speaks MAVLink (see attach_mavlink)
+        self.endpoint = None
+        self.params = self.autopilot.params
+        self.keep_samples = keep_samples
+        #: fault schedule (see inject): pending specs by start time; active ones by unit
+        #: ((target, instance) -> (spec, clear time s))
+        self._faults_pending: list[FaultSpec] = []
+        self._faults_active: dict[tuple[FaultTarget, int], tuple[FaultSpec, float]] = {}
+        #: the fleet (attach_fleet): the stack's member, the plant home in the fleet frame, the
+        #: streamed fleet log
+        self.fleet_member = None
+        self._fleet_home = np.zeros(3)
+        self._fleet_log = None
+        self._fleet_div = 0
+
+    @property
+    def t_s(self) -> float:
+        return self.now_us * 1e-6
+
+    def tick(self) -> None:
+        if self._faults_pending or self._faults_active:
+            self._update_faults()
+        self.now_us += self.tick_us
+        t0 = time.perf_counter_ns()
+        frame = self.plant.step(self.autopilot.command, self.now_us)
+        if self.keep_samples:
+            self.plant_ns.append(time.perf_counter_ns() - t0)
+        if self.keep_samples:
+            t1 = time.perf_counter_ns()
+            self.autopilot.step(self.now_us, frame)
+            self.autopilot_ns.append(time.perf_counter_ns() - t1)
+        else:
+            self.autopilot.step(self.now_us, frame)
+        if self.endpoint is not None:
+            if self.keep_samples:
+                t2 = time.perf_counter_ns()
+                self.endpoint.step(self.now_us)
+                self.endpoint_ns.append(time.perf_counter_ns() - t2)
+            else:
+                self.endpoint.step(self.now_us)
+            if self.endpoint.reboot_requested:
+                self.reboot_stack()
+        else:
+            for text in self.autopilot.drain_events():
+                self.log.event(self.t_s, text)
+        if self.ticks % self.log_divider == 0:
+            self._log_row()
+        if self._fleet_log is not None and self.ticks % self._fleet_div == 0:
+            self._fleet_row()
+        self.ticks += 1
+
+    def _log_row(self) -> None:
+        ap = self.autopilot
+        tr = self.plant.truth()
+        row = self.log.new_row()
+        n = ap.n_actuators
+        nan = np.nan
+        i = 0
+
+        def put(values: np.ndarray | list[float] | tuple[float, ...]) -> None:
+            nonlocal i
+            k = len(values)
+            row[i:i + k] = values
+            i += k
+
+        put((self.t_s,))
+        put(tr.pos_ned_m); put(tr.vel_ned_m_s); put(tr.euler_rad); put(tr.rate_frd_rad_s)
+        est = ap.estimate
+        if est is not None:
+            put(est.pos_ned_m); put(est.vel_ned_m_s); put(est.euler_rad); put(est.rate_frd_rad_s)
+            put(est.gyro_bias_rad_s); put((float(est.valid),))
+        else:
+            put([nan] * 15); put((0.0,))
+        put(tr.actuator_output[:n]); put(tr.actuator_thrust_n[:n])
+        put((tr.battery_voltage_v, tr.battery_current_a, tr.battery_soc))
+        put(tr.wind_ned_m_s); put((float(tr.on_ground),))
+        sp = ap.trajectory_sp
+        if sp is not None:
+            put(sp.pos_ned_m); put(sp.vel_ned_m_s); put((sp.yaw_rad,))
+        else:
+            put([nan] * 7)
+        asp = ap.attitude_sp
+        if asp is not None:
+            put(_euler_from_q(asp.q_frd_to_ned)); put((asp.thrust_n,))
+        else:
+            put([nan] * 4)
+        put(ap.rate_sp.rate_frd_rad_s if ap.rate_sp is not None else [nan] * 3)
+        put(ap.virtual_cmd.v if ap.virtual_cmd is not None else [nan] * 4)
+        put(ap.allocator_status.achieved if (ap.allocator_status is not None and ap.virtual_cmd is not None)
+            else [nan] * 4)
+        put(ap.actuator_sp.effort if (ap.actuator_sp is not None and ap.virtual_cmd is not None)
+            else [nan] * n)
+        put(ap.command.command)
+        st = ap.status
+        put((float(st.armed), float(int(st.nav_state)), float(int(st.landed_state)),
+             float(st.mission_seq), ap.battery_voltage_v))
+        eff = tr.thrust_effectiveness
+        put(eff[:n] if len(eff) >= n else [1.0] * n)
+        active = tr.sensor_faults
+        put([float(s in active) for s in TRUTH_FAULT_NAMES])
+        fr = ap.fault_report
+        if fr is not None:
+            put((float(fr.detected), float(fr.actuator_group_fault), float(fr.sensor_group_fault),
+                 fr.residual_stat))
+            put(fr.effectiveness[:n]); put(fr.effectiveness_std[:n]); put(fr.effectiveness_accepted[:n])
+            iso = fr.isolated_actuators
+            put([float(k in iso) for k in range(n)])
+            put([float(s in fr.isolated_sensors) for s in SENSOR_NAMES])
+            put((fr.saturation_depth, fr.saturation_depth_eff, fr.cutback_gain, fr.min_time_s))
+        else:
+            put([nan] * (4 + 4 * n + len(SENSOR_NAMES) + 4))
+        rr = getattr(ap, "reliability_report", None)
+        if rr is not None:
+            put(rr.reliability[:n])
+            put((rr.system_reliability, rr.horizon_reliability, rr.horizon_s))
+            put(rr.weights[:n])
+        else:
+            put([nan] * (2 * n + 3))
+        bh = getattr(ap, "battery_health", None)
+        if bh is not None:
+            put((bh.soc, bh.soc_std, bh.soc_coulomb, bh.soh, bh.v_d_v, bh.r_int_ohm, bh.eod_soc,
+                 bh.endurance_s, bh.remaining_s, bh.remaining_frac, float(bh.warning),
+                 bh.consumed_mah, float(bh.fault_bitmask)))
+        else:
+            put([nan] * _N_BAT_COLS)
+        put((getattr(tr, "battery_v_d_v", nan), getattr(tr, "battery_ocv_v", nan),
+             getattr(tr, "battery_soh", nan), getattr(tr, "battery_capacity_ah", nan)))
+        assert i == len(row), (i, len(row))
+
+    # ------------------------------------------------------------------ fleet
+    def attach_fleet(self, bus, origin: tuple[float, float, float] | None = None,  # noqa: ANN001
+                     log_path=None, log_rate_hz: float = 10.0):  # noqa: ANN001
+        """Join a fleet on ``bus`` (a FleetLink or a LocalFleetHub port, sysid = the bus's):
+        the stack gets a :class:`~ftcstack.fleet.member.FleetMember` (FLEET mode, state
+        publication); ``log_path`` streams the fleet log (CSV, docs/FLEET.md) with the plant's
+        truth in the fleet frame beside what the member publishes."""
+        from ftcstack.estimation.geo import MapProjection
+        from ftcstack.fleet.member import DEFAULT_FLEET_ORIGIN, FleetMember, airframe_span_m
+        origin = tuple(origin) if origin is not None else DEFAULT_FLEET_ORIGIN
+        span = airframe_span_m(np.array([r.position_frd_m for r in self.airframe.rotors]))
+        member = FleetMember(bus, self.params, span, origin)
+        self.autopilot.attach_fleet(member)
+        self.fleet_member = member
+        n, e = MapProjection(origin[0], origin[1]).project(self.world.home_lat_deg,
+                                                           self.world.home_lon_deg)
+        self._fleet_home = np.array([n, e, origin[2] - self.world.home_alt_amsl_m])
+        if log_path is not None:
+            from ftcstack.harness.fleet_log import FleetLogWriter
+            self._fleet_log = FleetLogWriter(log_path, flush_every=max(1, int(round(log_rate_hz))))
+            self._fleet_div = max(1, int(round(self.autopilot.tick_hz / log_rate_hz)))
+        return member
+
+    def _fleet_row(self) -> None:
+        ap, member = self.autopilot, self.fleet_member
+        tr = self.plant.truth()
+        nan3 = (np.nan,) * 3
+        own = member.own if member is not None else None
+        g = ap.fleet_guidance
+        cnt = member.bus.counters if member is not None else {}
+        st = ap.status
+        row = [self.t_s, time.time(), float(member.sysid if member else np.nan),
+               *(self._fleet_home + tr.pos_ned_m), *tr.vel_ned_m_s,
+               *(own.pos_ned_m if own is not None else nan3),
+               *(own.vel_ned_m_s if own is not None else nan3),
+               own.weight if own is not None else np.nan,
+               float(st.nav_state == NavState.FLEET)]
+        if g is not None:
+            row += [g.n_alive, g.n_members, g.n_weighted, g.n_supported, g.r_eff_m, g.r0_m,
+                    *g.centroid_ned_m, *g.accel_ned_m_s2, *g.vel_sp_ned_m_s]
+        else:
+            row += [len(member.bus.alive()) if member else np.nan] + [np.nan] * 14
+        row += [cnt.get(k, np.nan) for k in ("received", "dropped_malformed", "dropped_stale",
+                                             "dropped_out_of_order", "joined", "left")]
+        row += [float(int(st.nav_state)), float(st.armed), float(int(st.landed_state)),
+                g.r0_law_m if g is not None else np.nan]
+        self._fleet_log.write(row)
+
+    def close_fleet(self) -> None:
+        """Flush and close the fleet log, leave the fleet (the link's session closes)."""
+        if self._fleet_log is not None:
+            self._fleet_log.close()
+            self._fleet_log = None
+        if self.fleet_member is not None:
+            self.fleet_member.close()
+
+    # ------------------------------------------------------------------ MAVLink, SITL hooks
+    def attach_mavlink(self, links: list, sysid: int = 1, params_path=None):
+        """Give the vehicle a MAVLink endpoint on ``links`` (ftcstack.mavlink.links)."""
+        from ftcstack.mavlink.endpoint import MavlinkEndpoint
+        self.endpoint = MavlinkEndpoint(self, links, sysid=sysid, params_path=params_path)
+        return self.endpoint
+
+    def reboot_stack(self) -> None:
+        """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: a fresh autopilot (same params); the world goes on."""
+        self.autopilot = MultirotorAutopilot(self.airframe, self.params, keep_samples=self.keep_samples)
+        if self.endpoint is not None:
+            self.endpoint.ap = self.autopilot
+            self.endpoint.reboot_requested = False
+            self.endpoint.statustext("Rebooted")
+
+    # ------------------------------------------------------------------ fault injection
+    def inject(self, spec: FaultSpec) -> None:
+        """The one fault-injection hook (scenario schedule, MAV_CMD_INJECT_FAILURE, ``launch
+        --fault``): apply ``spec`` to the plant at the simulated time ``spec.start_s`` (at once
+        if that is now or past) and clear it ``spec.duration_s`` after it was applied. Faults
+        act from the first tick starting at or after their time. Each start and clear is a log
+        event ("fault injected: motor 1 off"), never a message to the stack."""
+        if not isinstance(spec, FaultSpec):
+            raise TypeError(f"inject() takes a FaultSpec, got {type(spec).__name__}")
+        n = self.plant.n_rotors
+        if spec.target == FaultTarget.MOTOR and spec.instance > n:
+            raise ValueError(f"motor {spec.instance}: no such motor (1..{n}, 0 = all)")
+        if spec.target == FaultTarget.ESC_TELEMETRY and self.plant.esc is None:
+            raise ValueError("esc_telemetry: this airframe has no ESC telemetry")
+        if spec.start_s <= self.t_s + 1e-9:
+            self._apply_fault(spec)
+        else:
+            k = len(self._faults_pending)
+            while k > 0 and self._faults_pending[k - 1].start_s > spec.start_s:
+                k -= 1
+            self._faults_pending.insert(k, spec)
+
+    def clear_faults(self, target: FaultTarget | str | None = None,
+                     instance: int | None = None) -> None:
+        """Clear active and pending faults of ``target`` (None = every target), ``instance``
+        (None = every instance; motor 0 = every motor)."""
+        tgt = None if target is None else FaultTarget(target)
+        inst = None if instance in (None, 0) else int(instance)
+
+        def match(t: FaultTarget, i: int) -> bool:
+            return (tgt is None or t == tgt) and (inst is None or i == inst or i == 0)
+
+        self._faults_pending = [s for s in self._faults_pending if not match(s.target, s.instance)]
+        for key in [k for k in self._faults_active if match(*k)]:
+            self._clear_key(key)
+
+    def active_faults(self) -> list[FaultSpec]:
+        """The faults acting on the plant now (a motor-0 spec once), in order of application."""
+        seen: list[FaultSpec] = []
+        for spec, _ in self._faults_active.values():
+            if not any(spec is s for s in seen):
+                seen.append(spec)
+        return seen
+
+    def pending_faults(self) -> list[FaultSpec]:
+        """Faults scheduled for later, by start time."""
+        return list(self._faults_pending)
+
+    def _fault_keys(self, spec: FaultSpec) -> list[tuple[FaultTarget, int]]:
+        if spec.target == FaultTarget.MOTOR and spec.instance == 0:
+            return [(FaultTarget.MOTOR, i + 1) for i in range(self.plant.n_rotors)]
+        return [(spec.target, spec.instance)]
+
+    def _apply_fault(self, spec: FaultSpec) -> None:
+        t = self.t_s
+        self.plant.apply_fault(spec)
+        for key in self._fault_keys(spec):
+            self._faults_active[key] = (spec, t + spec.duration_s)
+        self.log.event(t, f"fault injected: {spec.describe()}")
+
+    def _clear_key(self, key: tuple[FaultTarget, int]) -> None:
+        spec, _ = self._faults_active.pop(key)
+        self.plant.clear_fault(key[0], key[1])
+        desc = replace(spec, instance=key[1]).describe() if key[0] == FaultTarget.MOTOR else spec.describe()
+        self.log.event(self.t_s, f"fault cleared: {desc}")
+
+    def _update_faults(self) -> None:
+        """Start the pending faults that are due and clear the expired ones (tick start)."""
+        t = self.t_s + 1e-9
+        for key in [k for k, (_, t_clear) in self._faults_active.items() if t >= t_clear]:
+            self._clear_key(key)
+        while self._faults_pending and self._faults_pending[0].start_s <= t:
+            self._apply_fault(self._faults_pending.pop(0))
+
+    def inject_failure(self, unit: int, failure_type: int, instance: int, value: float,
+                       extra: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+                       ) -> tuple[int, str]:
+        """MAV_CMD_INJECT_FAILURE -> :meth:`inject` (mapping: vehicles.faults.spec_from_mavlink,
+        docs/MAVLINK.md). ``value`` = param4, ``extra`` = param5..7. Returns (MAV_RESULT, text);
+        the text (sent as STATUSTEXT with the ACK) says what was injected."""
+        from pymavlink.dialects.v20 import common as M
+        from vehicles.faults import FAILURE_UNIT_TARGETS, FailureRefused, spec_from_mavlink
+        try:
+            spec = spec_from_mavlink(unit, failure_type, instance, value, *extra,
+                                     n_motors=self.plant.n_rotors, start_s=self.t_s)
+            if spec is not None:
+                self.inject(spec)
+        except FailureRefused as e:
+            return (M.MAV_RESULT_UNSUPPORTED if e.unsupported else M.MAV_RESULT_DENIED), str(e)
+        except (ValueError, TypeError) as e:
+            return M.MAV_RESULT_DENIED, f"Failure injection: {e}"
+        if spec is None:
+            target = FAILURE_UNIT_TARGETS[int(unit)]
+            motor = target == FaultTarget.MOTOR
+            self.clear_faults(target, instance if motor else None)
+            return M.MAV_RESULT_ACCEPTED, (f"Failure cleared: {target.value}"
+                                           + (f" {instance or 'all'}" if motor else ""))
+        return M.MAV_RESULT_ACCEPTED, f"Failure injected: {spec.describe()}"
+
+    # ------------------------------------------------------------------ running
+    def run(self, until: Callable[["SitlVehicle"], bool], max_time_s: float,
+            clock: LockstepClock | None = None,
+            on_tick: Callable[["SitlVehicle"], None] | None = None) -> FlightResult:
+        """Tick until ``until(self)`` is true or ``max_time_s`` of simulated time has passed.
+        ``clock``: None/LockstepClock = as fast as possible; RealTimeClock paces the loop."""
+        wall0 = time.perf_counter()
+        max_ticks = int(max_time_s * 1e6 / self.tick_us)
+        start = self.ticks
+        while self.ticks - start < max_ticks:
+            self.tick()
+            if clock is not None and clock.realtime:
+                clock.now_us = self.now_us
+                clock.pace()
+            if on_tick is not None:
+                on_tick(self)
+            if until(self):
+                break
+        wall = time.perf_counter() - wall0
+        return FlightResult(self.log, self.t_s, wall, self.ticks - start, list(self.log.events),
+                            self.plant.truth().touchdown_speed_m_s)
+
+
+# --------------------------------------------------------------------------- the demo pilot
+
+
+def square_mission(side_m: float, altitude_m: float, speed_m_s: float) -> list[MissionItem]:
+    """A square flown counter-clockwise from above (N, then E, ...), back to the start corner."""
+    z = -altitude_m
+    corners = [(side_m, 0.0), (side_m, side_m), (0.0, side_m), (0.0, 0.0)]
+    return [MissionItem((n, e, z), speed_m_s=speed_m_s) for n, e in corners]
+
+
+class ScriptedPilot:
+    """Drives the commander directly through a fixed plan (arm, takeoff, mission, land).
+
+    The MAVLink issue replaces this with a real ground-tool script; the plan stays the same.
+    ``phase`` is one of: wait_ready, takeoff, mission, land, done.
+    """
+
+    def __init__(self, altitude_m: float, mission: list[MissionItem], hold_s: float = 6.0,
+                 settle_s: float = 2.0) -> None:
+        self.altitude_m = altitude_m
+        self.mission = mission
+        self.hold_s = hold_s
+        self.settle_s = settle_s
+        self.phase = "wait_ready"
+        self.phase_times: dict[str, float] = {}
+        self.failure: str = ""
+
+    @property
+    def hold_window_s(self) -> tuple[float, float]:
+        """(start, end) of the post-takeoff hold, after ``settle_s`` of settling."""
+        t_hold = self.phase_times.get("hold", float("nan"))
+        return t_hold + self.settle_s, t_hold + self.hold_s
+
+    def __call__(self, sim: SitlVehicle) -> None:
+        cmd = sim.autopilot.commander
+        status = sim.autopilot.status
+        t = sim.t_s
+        if self.phase == "wait_ready":
+            if status.prearm_ok and t > 1.0:
+                ok, why = cmd.arm()
+                if ok:
+                    ok, why = cmd.takeoff(self.altitude_m)
+                if not ok:
+                    self.failure = why
+                    return
+                self._enter("takeoff", t)
+        elif self.phase == "takeoff":
+            if cmd.landed_state == LandedState.IN_AIR and cmd.nav_state == NavState.AUTO_LOITER:
+                self._enter("hold", t)
+        elif self.phase == "hold":
+            if t - self.phase_times["hold"] >= self.hold_s:
+                cmd.set_mission(self.mission)
+                ok, why = cmd.start_mission()
+                if not ok:
+                    self.failure = why
+                    return
+                self._enter("mission", t)
+        elif self.phase == "mission":
+            if cmd.mission_finished and self._settled(sim, tol=0.3):
+                cmd.land()
+                self._enter("land", t)
+        elif self.phase == "land":
+            if not cmd.armed:
+                self._enter("done", t)
+
+    def _settled(self, sim: SitlVehicle, tol: float = 0.2) -> bool:
+        est = sim.autopilot.estimate
+        return est is not None and float(np.linalg.norm(est.vel_ned_m_s)) < tol
+
+    def _enter(self, phase: str, t: float) -> None:
+        self.phase = phase
+        self.phase_times[phase] = t
+
+    def done(self, sim: SitlVehicle) -> bool:
+        return self.phase == "done" or bool(self.failure)
+
+
+def fly_square(airframe: AirframeConfig, seed: int = 0, exact_plant: bool = False,
+               altitude_m: float = 10.0, side_m: float = 10.0, speed_m_s: float = 2.0,
+               log_rate_hz: float = 50.0, world: WorldConfig | None = None,
+               clock: LockstepClock | None = None, max_time_s: float = 180.0
+               ) -> tuple[SitlVehicle, ScriptedPilot, FlightResult]:
+    """Takeoff to ``altitude_m``, fly a square, land: the demo's flight (driven directly)."""
+    world = world or WorldConfig(seed=seed, exact_plant=exact_plant)
+    sim = SitlVehicle(airframe, world, log_rate_hz=log_rate_hz)
+    pilot = ScriptedPilot(altitude_m, square_mission(side_m, altitude_m, speed_m_s))
+    result = sim.run(pilot.done, max_time_s, clock=clock, on_tick=pilot)
+    return sim, pilot, result
