@@ -1,4 +1,4 @@
-"""ftcstack.control: multirotor cascade (position -> attitude -> body rate), PID, quaternions.
+"""ftcstack.control: multirotor cascade (position -> attitude -> body rate), PID (the quaternion helpers are :mod:`ftcstack.frames`).
 
 Each stage is built with ``from_config(airframe, ...)`` and advanced with ``step(now_us, ...)``:
 
@@ -7,7 +7,6 @@ Each stage is built with ``from_config(airframe, ...)`` and advanced with ``step
 * :class:`RateController`: RateSetpoint -> VirtualCommand ``v = [Mx, My, Mz, T]``
 """
 
-from ftcstack.control import quat
 from ftcstack.control.multirotor import (
     AttitudeController,
     PositionController,
@@ -23,5 +22,4 @@ __all__ = [
     "PositionController",
     "RateController",
     "estimate_thrust_max_n",
-    "quat",
 ]

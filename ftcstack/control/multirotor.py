@@ -31,7 +31,7 @@ import math
 import numpy as np
 
 from ftcstack.config import AirframeConfig, PidAxisGains
-from ftcstack.control import quat
+from ftcstack import frames as quat
 from ftcstack.control.pid import DerivativeFilter, Pid
 from ftcstack.topics import (
     AllocatorStatus,

@@ -2,7 +2,7 @@
 filtered derivative of a measurement.
 
 Plain floats on purpose: a cascade uses a handful of axes and per-call numpy overhead on
-3-vectors would dominate (see ftcstack.control.quat). A vector controller holds one :class:`Pid`
+3-vectors would dominate (see ftcstack.frames). A vector controller holds one :class:`Pid`
 per axis.
 
 Control law (derivative on measurement, so a setpoint step gives no derivative kick)::

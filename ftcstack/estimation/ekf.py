@@ -64,7 +64,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.special import chdtri, erfc
 
-from ftcstack.estimation.geo import LocalFrame, isa_altitude_m, isa_height_per_pa
+from ftcstack.estimation.geo import LocalFrame
+from ftcstack.frames import isa_altitude_m, isa_height_per_pa
 from ftcstack.topics import GpsSample, ImuSample, SensorFrame, StateEstimate
 
 if TYPE_CHECKING:

@@ -1,4 +1,5 @@
-"""Geodesy for the estimator: WGS-84 lat/lon/alt <-> local NED, and the ISA barometric formula.
+"""Geodesy for the estimator: WGS-84 lat/lon/alt <-> local NED (the ISA barometric formula is in
+:mod:`ftcstack.frames`).
 
 Local frame (like PX4's EKF origin): an azimuthal equidistant projection of a sphere about a
 reference point (PX4 ``lib/geo``: ``MapProjection::project``/``reproject``, radius
@@ -22,31 +23,6 @@ import math
 EARTH_RADIUS_M = 6371000.0
 """PX4's CONSTANTS_RADIUS_OF_EARTH (mean Earth radius), m."""
 
-# ISA troposphere (ICAO Doc 7488 / US Standard Atmosphere 1976), valid below 11 km.
-ISA_P0_PA = 101325.0          #: sea-level pressure, Pa
-ISA_T0_K = 288.15             #: sea-level temperature, K
-ISA_LAPSE_K_M = 0.0065        #: temperature lapse rate, K/m
-ISA_R_AIR_J_KG_K = 287.05287  #: specific gas constant of dry air, J/(kg K)
-ISA_G0_M_S2 = 9.80665         #: standard gravity used by the ISA definition, m/s^2
-_ISA_EXP = ISA_G0_M_S2 / (ISA_R_AIR_J_KG_K * ISA_LAPSE_K_M)  # 5.25588
-
-
-def isa_pressure_pa(alt_amsl_m: float) -> float:
-    """ISA static pressure at geopotential altitude h: p = p0 (1 - L h / T0)^(g0 / (R L))."""
-    return ISA_P0_PA * (1.0 - ISA_LAPSE_K_M * alt_amsl_m / ISA_T0_K) ** _ISA_EXP
-
-
-def isa_altitude_m(pressure_pa: float) -> float:
-    """Inverse of :func:`isa_pressure_pa`: h = T0 / L (1 - (p / p0)^(R L / g0)), m AMSL."""
-    return ISA_T0_K / ISA_LAPSE_K_M * (1.0 - (pressure_pa / ISA_P0_PA) ** (1.0 / _ISA_EXP))
-
-
-def isa_height_per_pa(pressure_pa: float) -> float:
-    """|dh/dp| = 1 / (rho g0) of the ISA at that pressure, m/Pa (to turn Pa noise into metres)."""
-    h = isa_altitude_m(pressure_pa)
-    temp_k = ISA_T0_K - ISA_LAPSE_K_M * h
-    rho = pressure_pa / (ISA_R_AIR_J_KG_K * temp_k)
-    return 1.0 / (rho * ISA_G0_M_S2)
 
 
 class MapProjection:
@@ -138,7 +114,4 @@ class LocalFrame:
         return lat, lon, self.alt0_amsl_m - down_m
 
 
-__all__ = [
-    "EARTH_RADIUS_M", "ISA_P0_PA", "ISA_T0_K", "ISA_LAPSE_K_M", "ISA_R_AIR_J_KG_K", "ISA_G0_M_S2",
-    "isa_pressure_pa", "isa_altitude_m", "isa_height_per_pa", "MapProjection", "LocalFrame",
-]
+__all__ = ["EARTH_RADIUS_M", "MapProjection", "LocalFrame"]

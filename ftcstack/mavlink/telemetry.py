@@ -344,7 +344,7 @@ def _highres_imu(ep: Any) -> Any:
     baro = ep.ap.last_baro
     p_hpa = baro.pressure_pa / 100.0 if baro is not None else NAN
     temp = baro.temperature_degc if baro is not None else NAN
-    from ftcstack.estimation.geo import isa_altitude_m
+    from ftcstack.frames import isa_altitude_m
     palt = isa_altitude_m(baro.pressure_pa) if baro is not None else NAN
     return ep.mav.highres_imu_encode(f.timestamp_us, a[0], a[1], a[2], g[0], g[1], g[2],
                                      m[0], m[1], m[2], p_hpa, 0.0, palt, temp, 0x1FFF, 0)

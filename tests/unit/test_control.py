@@ -25,8 +25,8 @@ from ftcstack.control import (
     PositionController,
     RateController,
     estimate_thrust_max_n,
-    quat,
 )
+from ftcstack import frames as quat
 from ftcstack.topics import (
     AllocatorStatus,
     AttitudeSetpoint,

@@ -20,7 +20,8 @@ from scipy.spatial.transform import Rotation
 
 from ftcstack.config import load_airframe
 from ftcstack.estimation import AttitudePositionEkf, LocalFrame, MapProjection
-from ftcstack.estimation.geo import EARTH_RADIUS_M, isa_altitude_m, isa_pressure_pa
+from ftcstack.estimation.geo import EARTH_RADIUS_M
+from ftcstack.frames import isa_altitude_m, isa_pressure_pa
 from ftcstack.topics import BaroSample, GpsSample, ImuSample, MagSample, SensorFrame
 
 AIRFRAME = load_airframe("octo_x8_coax")

@@ -1,4 +1,8 @@
-"""Small, fast quaternion and 3-vector helpers on plain Python floats (tuples).
+"""The stack's frame helpers: quaternions, Euler angles, angle wrapping and the ISA atmosphere.
+
+One module for the whole stack (the world, ``vehicles/``, keeps its own copies: the stack must
+not share code with the plant it is tested against). Small, fast helpers on plain Python floats
+(tuples).
 
 Quaternions are Hamilton ``(w, x, y, z)`` rotating FRD body vectors into NED
 (``v_ned = q * v_frd * q^-1``), as in PX4's ``matrix::Quatf``. Everything here works on tuples
@@ -220,3 +224,30 @@ def from_body_z_and_yaw(bx: float, by: float, bz: float, yaw: float) -> Quat:
 def wrap_pi(a: float) -> float:
     """Angle wrapped to [-pi, pi)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+# ISA troposphere (ICAO Doc 7488 / US Standard Atmosphere 1976), valid below 11 km.
+ISA_P0_PA = 101325.0          #: sea-level pressure, Pa
+ISA_T0_K = 288.15             #: sea-level temperature, K
+ISA_LAPSE_K_M = 0.0065        #: temperature lapse rate, K/m
+ISA_R_AIR_J_KG_K = 287.05287  #: specific gas constant of dry air, J/(kg K)
+ISA_G0_M_S2 = 9.80665         #: standard gravity used by the ISA definition, m/s^2
+_ISA_EXP = ISA_G0_M_S2 / (ISA_R_AIR_J_KG_K * ISA_LAPSE_K_M)  # 5.25588
+
+
+def isa_pressure_pa(alt_amsl_m: float) -> float:
+    """ISA static pressure at geopotential altitude h: p = p0 (1 - L h / T0)^(g0 / (R L))."""
+    return ISA_P0_PA * (1.0 - ISA_LAPSE_K_M * alt_amsl_m / ISA_T0_K) ** _ISA_EXP
+
+
+def isa_altitude_m(pressure_pa: float) -> float:
+    """Inverse of :func:`isa_pressure_pa`: h = T0 / L (1 - (p / p0)^(R L / g0)), m AMSL."""
+    return ISA_T0_K / ISA_LAPSE_K_M * (1.0 - (pressure_pa / ISA_P0_PA) ** (1.0 / _ISA_EXP))
+
+
+def isa_height_per_pa(pressure_pa: float) -> float:
+    """|dh/dp| = 1 / (rho g0) of the ISA at that pressure, m/Pa (to turn Pa noise into metres)."""
+    h = isa_altitude_m(pressure_pa)
+    temp_k = ISA_T0_K - ISA_LAPSE_K_M * h
+    rho = pressure_pa / (ISA_R_AIR_J_KG_K * temp_k)
+    return 1.0 / (rho * ISA_G0_M_S2)
