@@ -13,10 +13,11 @@ reported (file, name, expected range) and skipped, never fatal.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Literal
+from typing import Any, Callable, ClassVar, Literal, Mapping
 
 import yaml
 
@@ -32,6 +33,9 @@ class Param:
     max: float
     unit: str
     description: str
+    #: True: read once when the stack is built; a PARAM_SET is stored and takes effect after
+    #: a reboot (MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN or a restart), as PX4 flags such parameters
+    reboot_required: bool = False
 
     def check(self, value: float) -> str | None:
         """None if ``value`` is acceptable, else why not."""
@@ -44,8 +48,9 @@ class Param:
         return None
 
 
-def _p(name: str, type_: str, default: float, lo: float, hi: float, unit: str, desc: str) -> Param:
-    return Param(name, type_, default, lo, hi, unit, desc)  # type: ignore[arg-type]
+def _p(name: str, type_: str, default: float, lo: float, hi: float, unit: str, desc: str,
+       reboot_required: bool = False) -> Param:
+    return Param(name, type_, default, lo, hi, unit, desc, reboot_required)  # type: ignore[arg-type]
 
 
 #: The table. Order is the MAVLink param_index order (stable: new params are appended).
@@ -370,8 +375,19 @@ class ParamStore:
             listener(name, value)
         return None
 
-    def on_change(self, listener: Callable[[str, float], None]) -> None:
+    def on_change(self, listener: Callable[[str, float], None]) -> Callable[[], None]:
+        """Call ``listener(name, value)`` after every accepted set; returns the function that
+        removes it again (a rebuilt stack must not leave its old listeners behind)."""
         self._listeners.append(listener)
+
+        def remove() -> None:
+            if listener in self._listeners:
+                self._listeners.remove(listener)
+        return remove
+
+    @property
+    def listener_count(self) -> int:
+        return len(self._listeners)
 
     def items(self) -> list[tuple[str, float]]:
         return [(p.name, self._values[p.name]) for p in self.table]
@@ -396,6 +412,77 @@ class ParamStore:
 
     def save(self, path: str | Path) -> None:
         Path(path).write_text(yaml.safe_dump(dict(self.items()), sort_keys=False))
+
+
+class ParamStage:
+    """A stage that reads parameters: the one path by which a parameter reaches a stage.
+
+    * ``PARAMS``: every parameter name the stage reads (all in the table);
+    * ``configure(params)``: derive everything the stage uses from those values (thresholds,
+      gains, coefficients) into ``self.settings``; called when the stage is built and again by
+      the :class:`ParamRouter` whenever one of ``PARAMS`` changes. The only place a stage reads
+      a parameter: no stage keeps the store, copies a value elsewhere or repeats a default;
+    * ``derived_state()``: what ``configure`` derived, for comparison (the parameter-walk test
+      checks that a changed parameter gives the state of a stage freshly built with it).
+
+    Parameters flagged ``reboot_required`` are read in ``configure`` at build time only (the
+    router does not pass their changes on).
+    """
+
+    PARAMS: ClassVar[tuple[str, ...]] = ()
+    settings: Any = None
+
+    def configure(self, params: Mapping[str, float]) -> None:
+        raise NotImplementedError
+
+    def derived_state(self) -> dict[str, Any]:
+        s = self.settings
+        if dataclasses.is_dataclass(s) and not isinstance(s, type):
+            return dataclasses.asdict(s)
+        return dict(s or {})
+
+
+class ParamRouter:
+    """Routes parameter changes of one :class:`ParamStore` to the stages that read them.
+
+    The composition root (the autopilot, a plant vehicle) registers each stage under a role
+    name; a change of a parameter calls ``configure`` of every stage that declares it (not for
+    ``reboot_required`` ones). ``close()`` removes the router's listener from the store."""
+
+    def __init__(self, store: "ParamStore") -> None:
+        self.store = store
+        self._stages: dict[str, ParamStage] = {}
+        self._by_name: dict[str, list[ParamStage]] = {}
+        self._remove = store.on_change(self._changed)
+
+    def register(self, role: str, stage: ParamStage) -> ParamStage:
+        unknown = [n for n in stage.PARAMS if n not in self.store]
+        if unknown:
+            raise ValueError(f"{role} ({type(stage).__name__}) reads parameters not in the "
+                             f"table: {unknown}")
+        if role in self._stages:
+            raise ValueError(f"role {role!r} registered twice")
+        self._stages[role] = stage
+        for name in stage.PARAMS:
+            if not self.store.by_name[name].reboot_required:
+                self._by_name.setdefault(name, []).append(stage)
+        return stage
+
+    def _changed(self, name: str, value: float) -> None:
+        for stage in self._by_name.get(name, ()):
+            stage.configure(self.store)
+
+    def stages(self) -> dict[str, ParamStage]:
+        """role -> stage, in registration order."""
+        return dict(self._stages)
+
+    def readers(self, name: str) -> list[str]:
+        """The roles whose stage declares ``name``."""
+        return [r for r, s in self._stages.items() if name in s.PARAMS]
+
+    def close(self) -> None:
+        self._remove()
+        self._by_name.clear()
 
 
 def markdown_table(table: tuple[Param, ...] = PARAMS) -> str:

@@ -20,6 +20,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import IntEnum
 
+import math
+
 import numpy as np
 
 # --------------------------------------------------------------------------- declarations
@@ -235,6 +237,36 @@ class AllocatorStatus:
     solver_ok: bool                  # False = fallback (clipped weighted pseudo-inverse) used
     fallback_count: int              # fallbacks since boot
     iterations: int = 0
+    #: the problem solved: B_eff (n_v, n_a) with the effectiveness applied, and the per-actuator
+    #: bounds u_min, u_max (N) of this tick (consumers must not modify them)
+    b_effective: np.ndarray | None = None
+    u_min: np.ndarray | None = None
+    u_max: np.ndarray | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class EstimatorRequest:
+    """What the FDD asks of the estimator (applied by the loop right after the FDD stage).
+
+    ``kind``: ``"exclude"`` / ``"include"`` a sensor from fusion, or ``"reset_bias"`` of
+    ``sensor`` (``"gyro"`` / ``"accel"``) to ``bias_frd`` (FRD; rad/s or m/s^2) with 1-sigma
+    ``std`` (and, for the gyro, the attitude std ``att_std_rad`` it implies)."""
+
+    kind: str
+    sensor: str
+    bias_frd: np.ndarray | None = None
+    std: float = math.nan
+    att_std_rad: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class AttitudeTracking:
+    """The attitude loop's tracking state of one tick: the attitude error (rad, FRD) and the
+    body rate (rad/s, FRD) it was computed with (for the FDD's minimum-time indicator)."""
+
+    timestamp_us: int
+    error_frd_rad: np.ndarray
+    rate_frd_rad_s: np.ndarray
 
 
 @dataclass(frozen=True, slots=True)
@@ -273,6 +305,12 @@ class FaultReport:
     saturation_depth_eff: float
     cutback_gain: float
     min_time_s: float
+    #: requests to the estimator (sensor exclusions, bias resets): the loop applies them
+    estimator_requests: tuple[EstimatorRequest, ...] = ()
+    #: per torque axis weights of the minimum-time direction policy (CA_DIR_POLICY 2)
+    direction_weights: np.ndarray | None = None
+    #: the GPS is isolated as lost (for the commander's position-loss failsafe)
+    gps_lost: bool = False
 
 
 @dataclass(frozen=True, slots=True)
