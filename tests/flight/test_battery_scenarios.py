@@ -1,8 +1,9 @@
-"""Issue 5 acceptance flights and the battery plan steps / scorer (ftcstack/harness/scenario.py).
+"""The battery acceptance flights and the battery plan steps / scorer (ftcstack/harness/scenario/).
 
 Three long closed-loop flights (each its own test, ~1.5-3 min wall, ``slow``):
 
-a. ``hexa_circle_endurance`` (REFERENCE §003): hexarotor, circle r = 500 m at 20 m, fresh full
+a. ``hexa_circle_endurance`` (Theilliol, Zhang, Chamseddine et al., "Fault-Tolerant Control Methods
+   Design: Applications to UAVs Testbed", battery PHM): hexarotor, circle r = 500 m at 20 m, fresh full
    4S 6200 mAh pack flown until the TRUE loaded terminal voltage reaches the cut-off, the EKF
    started 20 % low (BAT_SOC_INIT 0.8) and the power module reading the current 5 % high from
    boot: EKF SoC error < 0.03 after 60 s, coulomb counting stays off and drifts with the gain
@@ -282,7 +283,7 @@ def test_b_aged_pack_recognised_and_its_endurance_shortened(tmp_path: Path) -> N
           f"{e_new:.0f} s; true ratio {e_aged / e_new:.3f}; predicted FE at 50 % {fe50:.0f} s "
           f"(error {100 * err50:+.1f} % of its own true endurance), ratio to the new pack "
           f"{fe50 / e_new:.3f}; SoH {b['soh_end']:.3f}, R_int {1000 * b['r_int_end_ohm']:.1f} mOhm")
-    # the prediction's own accuracy is printed, not asserted (issue: recognised within 0.05,
+    # the prediction's own accuracy is printed, not asserted (the requirement: recognised within 0.05,
     # prediction shortened accordingly): the aged pack (R x 1.6) first reaches the cut-off at a
     # leg's stop-and-go current surge on the flat middle of the OCV curve (true ratio ~0.53),
     # which the mean + 1.5 sigma load of the prediction does not foresee.

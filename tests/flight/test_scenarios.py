@@ -1,6 +1,6 @@
-"""Scenarios (ftcstack/harness/scenario.py): the loader and its errors, the scorer on synthetic traces
+"""Scenarios (ftcstack/harness/scenario/): the loader and its errors, the scorer on synthetic traces
 whose answer is known, ``ftcstack scenario`` / ``ftcstack campaign`` on a short scenario, and
-the acceptance scenarios of issue 4 (configs/scenarios, every seed each file lists)."""
+the fault acceptance scenarios (configs/scenarios, every seed each file lists)."""
 
 from __future__ import annotations
 
@@ -305,7 +305,7 @@ def test_cli_scenario_and_campaign(tmp_path: Path, capsys: pytest.CaptureFixture
 #: flown (with their deeper battery checks) by tests/test_battery_scenarios.py, not twice
 FLOWN_ELSEWHERE = frozenset({"hexa_circle_endurance", "x8_patrol_until_failsafe"})
 #: seeds of the suite for the longest scenarios (the whole list flies in `ftcstack campaign
-#: --all`; the issue 4 figures came from it): the 10-min turbulence flight x 5 seeds was a fifth
+#: --all`; the acceptance figures came from it): the 10-min turbulence flight x 5 seeds was a fifth
 #: of the CI budget, and no-fault false alarms are also checked by tests/test_fdd_actuators.py
 #: (5 seeds x 120 s turbulence, ESC on and off)
 SUITE_SEEDS = {"no_fault_turbulence_10min": 1}
@@ -329,7 +329,7 @@ ACCEPTANCE = _acceptance_runs()
 
 @pytest.mark.parametrize("name,seed", ACCEPTANCE, ids=[f"{n}-s{s}" for n, s in ACCEPTANCE])
 def test_acceptance_scenario(name: str, seed: int) -> None:
-    """Issue 4's acceptance points: each scenario's ``expect:`` holds for each listed seed."""
+    """The acceptance points: each scenario's ``expect:`` holds for each listed seed."""
     result = run_scenario(name, seed)
     if not result.passed:
         pytest.fail(result.summary(), pytrace=False)
