@@ -24,6 +24,7 @@ from ftcstack.clock import LockstepClock
 from ftcstack.commander import MissionItem
 from ftcstack.config import AirframeConfig
 from ftcstack.harness.flightlog import FlightLog
+from ftcstack.harness.log_schema import log_columns as schema_columns, row_writer
 from ftcstack.params import ParamStore
 from ftcstack.topics import LandedState, NavState
 from vehicles.base import WindConfig, WorldConfig  # noqa: F401 - WindConfig for ftcstack.harness.scenario
@@ -46,93 +47,9 @@ TRUTH_FAULT_NAMES = SENSOR_NAMES + ("battery", "battery_sensor")
 
 
 def log_columns(n_act: int) -> list[tuple[str, str, str]]:
-    """The columns of a multirotor flight log, in order (see docs/LOG_FORMAT.md)."""
-    cols: list[tuple[str, str, str]] = [("t_s", "s", "simulated time since boot")]
-    ned = ("n", "e", "d")
-    rpy = ("roll", "pitch", "yaw")
-    frd = ("x", "y", "z")
-    for grp, what in (("truth", "true state (plant)"), ("est", "EKF estimate")):
-        cols += [(f"{grp}.pos_{a}_m", "m", f"{what}: position NED rel. home") for a in ned]
-        cols += [(f"{grp}.vel_{a}_m_s", "m/s", f"{what}: velocity NED") for a in ned]
-        cols += [(f"{grp}.{a}_rad", "rad", f"{what}: Euler ZYX angle") for a in rpy]
-        cols += [(f"{grp}.rate_{a}_rad_s", "rad/s", f"{what}: body rate FRD") for a in frd]
-    cols += [(f"est.gyro_bias_{a}_rad_s", "rad/s", "EKF gyro bias") for a in frd]
-    cols += [("est.valid", "bool", "estimate valid")]
-    cols += [(f"truth.rotor{i + 1}_rad_s", "rad/s", f"true rotor {i + 1} speed") for i in range(n_act)]
-    cols += [(f"truth.rotor{i + 1}_thrust_n", "N", f"true rotor {i + 1} thrust") for i in range(n_act)]
-    cols += [("truth.battery_v", "V", "true terminal voltage"),
-             ("truth.battery_a", "A", "true battery current"),
-             ("truth.battery_soc", "1", "true state of charge")]
-    cols += [(f"truth.wind_{a}_m_s", "m/s", "wind NED") for a in ned]
-    cols += [("truth.on_ground", "bool", "resting on the ground")]
-    cols += [(f"sp.pos_{a}_m", "m", "trajectory setpoint position (NaN = free)") for a in ned]
-    cols += [(f"sp.vel_{a}_m_s", "m/s", "trajectory setpoint velocity") for a in ned]
-    cols += [("sp.yaw_rad", "rad", "yaw setpoint")]
-    cols += [(f"sp.att_{a}_rad", "rad", "attitude setpoint (Euler ZYX)") for a in rpy]
-    cols += [("sp.thrust_n", "N", "collective thrust setpoint")]
-    cols += [(f"sp.rate_{a}_rad_s", "rad/s", "body-rate setpoint") for a in frd]
-    axes = ("mx_nm", "my_nm", "mz_nm", "t_n")
-    cols += [(f"v.demand_{a}", a.split("_")[1], "virtual command demanded") for a in axes]
-    cols += [(f"v.achieved_{a}", a.split("_")[1], "virtual command allocated (B u)") for a in axes]
-    cols += [(f"act.thrust{i + 1}_n", "N", f"allocated thrust of rotor {i + 1}") for i in range(n_act)]
-    cols += [(f"act.duty{i + 1}", "1", f"ESC duty command of motor {i + 1} (NaN = stopped)")
-             for i in range(n_act)]
-    cols += [("status.armed", "bool", "armed"),
-             ("status.nav_state", "enum", "NavState (PX4 main << 8 | sub)"),
-             ("status.landed_state", "enum", "MAV_LANDED_STATE"),
-             ("status.mission_seq", "1", "current mission item (-1 none)"),
-             ("sensor.battery_v", "V", "measured battery voltage")]
-    # injected truth (the plant's faults), for scoring
-    cols += [(f"truth.rotor{i + 1}_eff", "1", f"true thrust effectiveness of rotor {i + 1} "
-              "(1 healthy, e, p, 0 off; intermittent 0/1 by phase; NaN stuck)") for i in range(n_act)]
-    cols += [(f"truth.fault_{s}", "bool", f"an injected {s} fault is active") for s in TRUTH_FAULT_NAMES]
-    # the stack's FaultReport (NaN when absent)
-    cols += [("fdd.detected", "bool", "FDD: a fault is flagged (debounced)"),
-             ("fdd.actuator_group", "bool", "FDD: the actuator-group filter fires"),
-             ("fdd.sensor_group", "bool", "FDD: the sensor-group filter fires"),
-             ("fdd.residual_stat", "1", "FDD: normalised residual statistic (NIS / dof)")]
-    cols += [(f"fdd.eff{i + 1}", "1", f"FDD: effectiveness estimate of motor {i + 1}") for i in range(n_act)]
-    cols += [(f"fdd.eff{i + 1}_std", "1", f"FDD: 1-sigma of the estimate of motor {i + 1}")
-             for i in range(n_act)]
-    cols += [(f"fdd.eff{i + 1}_accepted", "1", f"FDD: effectiveness of motor {i + 1} the mixer uses")
-             for i in range(n_act)]
-    cols += [(f"fdd.motor{i + 1}_isolated", "bool", f"FDD: motor {i + 1} isolated as faulty")
-             for i in range(n_act)]
-    cols += [(f"fdd.{s}_isolated", "bool", f"FDD: {s} isolated as faulty") for s in SENSOR_NAMES]
-    cols += [("fdd.sat_depth", "1", "FDD: depth of saturation a(t) (REFERENCE §000)"),
-             ("fdd.sat_depth_eff", "1", "FDD: moving-window effective depth a_eff"),
-             ("fdd.cutback_gain", "1", "FDD: DFTC cutback gain K_eff"),
-             ("fdd.min_time_s", "s", "FDD: minimum-time indicator T_min")]
-    # the ReliabilityReport (NaN when absent)
-    cols += [(f"rel.motor{i + 1}_R", "1", f"reliability R_i of motor {i + 1}") for i in range(n_act)]
-    cols += [("rel.R_g", "1", "system reliability R_g (reliability block diagram)"),
-             ("rel.R_g_horizon", "1", "R_g extrapolated to the horizon"),
-             ("rel.horizon_s", "s", "reliability horizon t_m")]
-    cols += [(f"rel.motor{i + 1}_weight", "1", f"mixer weight W_u of motor {i + 1}") for i in range(n_act)]
-    # the battery monitor's BatteryHealth (NaN before its first estimate) beside the plant's
-    # battery truth (NaN where the plant does not model it)
-    cols += [("bat.soc", "1", "battery monitor: EKF state of charge"),
-             ("bat.soc_std", "1", "battery monitor: 1-sigma of the SoC"),
-             ("bat.soc_cc", "1", "battery monitor: coulomb-counted SoC (same initial guess)"),
-             ("bat.soh", "1", "battery monitor: state of health (capacity / nominal)"),
-             ("bat.v_d", "V", "battery monitor: RC-branch voltage V_d"),
-             ("bat.r_int", "ohm", "battery monitor: internal resistance in use"),
-             ("bat.eod_soc", "1", "battery monitor: SoC at the end of discharge (cut-off under load)"),
-             ("bat.fe_s", "s", "battery monitor: predicted flight endurance (takeoff to end of discharge)"),
-             ("bat.rmt_s", "s", "battery monitor: predicted remaining time to end of discharge"),
-             ("bat.remaining", "1", "battery monitor: remaining fraction (BATTERY_STATUS remaining)"),
-             ("bat.warning", "enum", "battery monitor: 0 ok, 1 low, 2 critical, 3 emergency"),
-             ("bat.consumed_mah", "mAh", "battery monitor: charge drawn since boot (measured)"),
-             ("bat.faults", "bitmask", "battery monitor: MAV_BATTERY_FAULT bits")]
-    cols += [("truth.battery_v_d", "V", "true RC-branch voltage V_d"),
-             ("truth.battery_ocv", "V", "true open-circuit voltage (pack)"),
-             ("truth.battery_soh", "1", "true state of health of the installed pack"),
-             ("truth.battery_capacity_ah", "Ah", "true present capacity")]
-    return cols
-
-
-#: number of bat.* columns and of the extra truth.battery_* columns (the end of a row)
-_N_BAT_COLS, _N_BAT_TRUTH_COLS = 13, 4
+    """The columns of a multirotor flight log, in order (see docs/LOG_FORMAT.md): built from
+    the topics' LOG_FIELDS by :data:`ftcstack.harness.log_schema.LOG_LAYOUT`."""
+    return schema_columns(n_act)
 
 
 @dataclass
@@ -223,82 +140,9 @@ class SitlVehicle:
         self.ticks += 1
 
     def _log_row(self) -> None:
+        """One log row, filled in place from the topics by the layout's row writer."""
         ap = self.autopilot
-        tr = self.plant.truth()
-        row = self.log.new_row()
-        n = ap.n_actuators
-        nan = np.nan
-        i = 0
-
-        def put(values: np.ndarray | list[float] | tuple[float, ...]) -> None:
-            nonlocal i
-            k = len(values)
-            row[i:i + k] = values
-            i += k
-
-        put((self.t_s,))
-        put(tr.pos_ned_m); put(tr.vel_ned_m_s); put(tr.euler_rad); put(tr.rate_frd_rad_s)
-        est = ap.estimate
-        if est is not None:
-            put(est.pos_ned_m); put(est.vel_ned_m_s); put(est.euler_rad); put(est.rate_frd_rad_s)
-            put(est.gyro_bias_rad_s); put((float(est.valid),))
-        else:
-            put([nan] * 15); put((0.0,))
-        put(tr.actuator_output[:n]); put(tr.actuator_thrust_n[:n])
-        put((tr.battery_voltage_v, tr.battery_current_a, tr.battery_soc))
-        put(tr.wind_ned_m_s); put((float(tr.on_ground),))
-        sp = ap.trajectory_sp
-        if sp is not None:
-            put(sp.pos_ned_m); put(sp.vel_ned_m_s); put((sp.yaw_rad,))
-        else:
-            put([nan] * 7)
-        asp = ap.attitude_sp
-        if asp is not None:
-            put(_euler_from_q(asp.q_frd_to_ned)); put((asp.thrust_n,))
-        else:
-            put([nan] * 4)
-        put(ap.rate_sp.rate_frd_rad_s if ap.rate_sp is not None else [nan] * 3)
-        put(ap.virtual_cmd.v if ap.virtual_cmd is not None else [nan] * 4)
-        put(ap.allocator_status.achieved if (ap.allocator_status is not None and ap.virtual_cmd is not None)
-            else [nan] * 4)
-        put(ap.actuator_sp.effort if (ap.actuator_sp is not None and ap.virtual_cmd is not None)
-            else [nan] * n)
-        put(ap.command.command)
-        st = ap.status
-        put((float(st.armed), float(int(st.nav_state)), float(int(st.landed_state)),
-             float(st.mission_seq), ap.battery_voltage_v))
-        eff = tr.thrust_effectiveness
-        put(eff[:n] if len(eff) >= n else [1.0] * n)
-        active = tr.sensor_faults
-        put([float(s in active) for s in TRUTH_FAULT_NAMES])
-        fr = ap.fault_report
-        if fr is not None:
-            put((float(fr.detected), float(fr.actuator_group_fault), float(fr.sensor_group_fault),
-                 fr.residual_stat))
-            put(fr.effectiveness[:n]); put(fr.effectiveness_std[:n]); put(fr.effectiveness_accepted[:n])
-            iso = fr.isolated_actuators
-            put([float(k in iso) for k in range(n)])
-            put([float(s in fr.isolated_sensors) for s in SENSOR_NAMES])
-            put((fr.saturation_depth, fr.saturation_depth_eff, fr.cutback_gain, fr.min_time_s))
-        else:
-            put([nan] * (4 + 4 * n + len(SENSOR_NAMES) + 4))
-        rr = getattr(ap, "reliability_report", None)
-        if rr is not None:
-            put(rr.reliability[:n])
-            put((rr.system_reliability, rr.horizon_reliability, rr.horizon_s))
-            put(rr.weights[:n])
-        else:
-            put([nan] * (2 * n + 3))
-        bh = getattr(ap, "battery_health", None)
-        if bh is not None:
-            put((bh.soc, bh.soc_std, bh.soc_coulomb, bh.soh, bh.v_d_v, bh.r_int_ohm, bh.eod_soc,
-                 bh.endurance_s, bh.remaining_s, bh.remaining_frac, float(bh.warning),
-                 bh.consumed_mah, float(bh.fault_bitmask)))
-        else:
-            put([nan] * _N_BAT_COLS)
-        put((getattr(tr, "battery_v_d_v", nan), getattr(tr, "battery_ocv_v", nan),
-             getattr(tr, "battery_soh", nan), getattr(tr, "battery_capacity_ah", nan)))
-        assert i == len(row), (i, len(row))
+        row_writer(ap.n_actuators).fill(self.log.new_row(), self, ap, self.plant.truth())
 
     # ------------------------------------------------------------------ fleet
     def attach_fleet(self, bus, origin: tuple[float, float, float] | None = None,  # noqa: ANN001
