@@ -18,8 +18,9 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ftcstack.topics import (FAULT_REPORT_SENSORS, FRD, NED, RPY, ActuatorCommand, ActuatorSetpoint,
-                             AllocatorStatus, AttitudeSetpoint, BatteryHealth, FaultReport, LogField,
+from ftcstack.log_fields import FAULT_REPORT_SENSORS, FRD, NED, RPY, LogField
+from ftcstack.topics import (ActuatorCommand, ActuatorSetpoint,
+                             AllocatorStatus, AttitudeSetpoint, BatteryHealth, FaultReport,
                              RateSetpoint, ReliabilityReport, StateEstimate, TrajectorySetpoint,
                              VehicleStatus, VirtualCommand)
 

@@ -146,6 +146,65 @@ def plot_scenario(result, png_path: str | Path) -> Path:  # noqa: ANN001 - scena
     return _save(fig, out, dpi=80)
 
 
+def _battery_soc_panel(ax, t: np.ndarray, cols: dict) -> None:  # noqa: ANN001 - ax: a matplotlib Axes
+    """SoC: truth, EKF with its 2-sigma band, coulomb counting, predicted end-of-discharge SoC."""
+    soc, sd = cols["bat.soc"], cols["bat.soc_std"]
+    ax.plot(t, cols["truth.battery_soc"], color="k", lw=1.5, label="SoC truth")
+    ax.plot(t, soc, color="tab:blue", lw=1.0, label="SoC EKF")
+    ax.fill_between(t, soc - 2 * sd, soc + 2 * sd, color="tab:blue", alpha=0.2, lw=0, label="EKF 2-sigma")
+    ax.plot(t, cols["bat.soc_cc"], color="tab:orange", ls="--", lw=1.0, label="SoC coulomb counting")
+    if "bat.eod_soc" in cols:
+        ax.plot(t, cols["bat.eod_soc"], color="tab:red", ls=":", lw=1.0, label="predicted end-of-discharge SoC")
+    ax.set_ylabel("state of charge [-]")
+    ax.legend(fontsize=7, loc="best")
+
+
+def _battery_voltage_panel(ax, t: np.ndarray, cols: dict, m: dict) -> None:  # noqa: ANN001 - ax: a matplotlib Axes
+    """Pack voltage measured and true (loaded), true OCV, the cut-off; true current."""
+    ax.plot(t, cols["sensor.battery_v"], color="tab:blue", lw=0.6, alpha=0.7, label="V measured")
+    ax.plot(t, cols["truth.battery_v"], color="k", lw=0.8, label="V truth (terminal, loaded)")
+    if "truth.battery_ocv" in cols:
+        ax.plot(t, cols["truth.battery_ocv"], color="tab:green", lw=1.0, ls="--", label="OCV truth")
+    v_cut = m.get("v_cut_v")
+    if isinstance(v_cut, (int, float)):
+        ax.axhline(v_cut, color="tab:red", ls=":", lw=1.0, label="cut-off")
+    ax.set_ylabel("pack voltage [V]")
+    ax2 = ax.twinx()
+    ax2.plot(t, cols["truth.battery_a"], color="tab:purple", lw=0.5, alpha=0.6, label="current truth")
+    ax2.set_ylabel("current [A]")
+    ax.legend(fontsize=7, loc="lower left")
+
+
+def _battery_time_panel(ax, t: np.ndarray, cols: dict, t_to: float, t_cut: float) -> None:  # noqa: ANN001 - ax: a matplotlib Axes
+    """Predicted flight endurance and remaining time against the true ones."""
+    ax.plot(t, cols["bat.fe_s"], color="tab:blue", label="predicted flight endurance FE")
+    ax.plot(t, cols["bat.rmt_s"], color="tab:orange", label="predicted remaining time RMT")
+    if t_to == t_to and t_cut == t_cut:
+        ax.axhline(t_cut - t_to, color="k", ls="--", lw=1.0, label=f"true endurance {t_cut - t_to:.0f} s")
+        sel = (t >= t_to) & (t <= t_cut)
+        ax.plot(t[sel], t_cut - t[sel], color="k", ls=":", lw=1.0, label="true remaining time")
+    ax.set_ylabel("time [s]")
+    fe = cols["bat.fe_s"]
+    finite = fe[np.isfinite(fe)]
+    if finite.size:
+        ax.set_ylim(0.0, 1.3 * float(np.percentile(finite, 95)))
+    ax.legend(fontsize=7, loc="best")
+
+
+def _battery_health_panel(ax, t: np.ndarray, cols: dict) -> None:  # noqa: ANN001 - ax: a matplotlib Axes
+    """SoH estimate and truth; R_int estimate."""
+    ax.plot(t, cols["bat.soh"], color="tab:blue", label="SoH estimate")
+    if "truth.battery_soh" in cols:
+        ax.plot(t, cols["truth.battery_soh"], color="k", ls="--", label="SoH truth")
+    ax.set_ylabel("state of health [-]")
+    ax2 = ax.twinx()
+    ax2.plot(t, 1000.0 * cols["bat.r_int"], color="tab:green", lw=0.8, label="R_int estimate")
+    ax2.set_ylabel("R_int [mOhm]")
+    ax.legend(fontsize=7, loc="upper left")
+    ax2.legend(fontsize=7, loc="upper right")
+    ax.set_xlabel("time [s]")
+
+
 def plot_battery(log, png_path: str | Path, metrics: dict | None = None, title: str = "") -> Path:
     """Battery figure of a flight (``log``: a log path or its columns dict): true vs EKF (2-sigma
     band) vs coulomb-counted SoC; measured vs true terminal voltage with the true OCV and the
@@ -174,56 +233,10 @@ def plot_battery(log, png_path: str | Path, metrics: dict | None = None, title: 
     fig, axes = plt.subplots(4, 1, figsize=(11, 13), sharex=True)
     fig.suptitle(title or "battery")
 
-    ax = axes[0]
-    soc, sd = cols["bat.soc"], cols["bat.soc_std"]
-    ax.plot(t, cols["truth.battery_soc"], color="k", lw=1.5, label="SoC truth")
-    ax.plot(t, soc, color="tab:blue", lw=1.0, label="SoC EKF")
-    ax.fill_between(t, soc - 2 * sd, soc + 2 * sd, color="tab:blue", alpha=0.2, lw=0, label="EKF 2-sigma")
-    ax.plot(t, cols["bat.soc_cc"], color="tab:orange", ls="--", lw=1.0, label="SoC coulomb counting")
-    if "bat.eod_soc" in cols:
-        ax.plot(t, cols["bat.eod_soc"], color="tab:red", ls=":", lw=1.0, label="predicted end-of-discharge SoC")
-    ax.set_ylabel("state of charge [-]")
-    ax.legend(fontsize=7, loc="best")
-
-    ax = axes[1]
-    ax.plot(t, cols["sensor.battery_v"], color="tab:blue", lw=0.6, alpha=0.7, label="V measured")
-    ax.plot(t, cols["truth.battery_v"], color="k", lw=0.8, label="V truth (terminal, loaded)")
-    if "truth.battery_ocv" in cols:
-        ax.plot(t, cols["truth.battery_ocv"], color="tab:green", lw=1.0, ls="--", label="OCV truth")
-    v_cut = m.get("v_cut_v")
-    if isinstance(v_cut, (int, float)):
-        ax.axhline(v_cut, color="tab:red", ls=":", lw=1.0, label="cut-off")
-    ax.set_ylabel("pack voltage [V]")
-    ax2 = ax.twinx()
-    ax2.plot(t, cols["truth.battery_a"], color="tab:purple", lw=0.5, alpha=0.6, label="current truth")
-    ax2.set_ylabel("current [A]")
-    ax.legend(fontsize=7, loc="lower left")
-
-    ax = axes[2]
-    ax.plot(t, cols["bat.fe_s"], color="tab:blue", label="predicted flight endurance FE")
-    ax.plot(t, cols["bat.rmt_s"], color="tab:orange", label="predicted remaining time RMT")
-    if t_to == t_to and t_cut == t_cut:
-        ax.axhline(t_cut - t_to, color="k", ls="--", lw=1.0, label=f"true endurance {t_cut - t_to:.0f} s")
-        sel = (t >= t_to) & (t <= t_cut)
-        ax.plot(t[sel], t_cut - t[sel], color="k", ls=":", lw=1.0, label="true remaining time")
-    ax.set_ylabel("time [s]")
-    fe = cols["bat.fe_s"]
-    finite = fe[np.isfinite(fe)]
-    if finite.size:
-        ax.set_ylim(0.0, 1.3 * float(np.percentile(finite, 95)))
-    ax.legend(fontsize=7, loc="best")
-
-    ax = axes[3]
-    ax.plot(t, cols["bat.soh"], color="tab:blue", label="SoH estimate")
-    if "truth.battery_soh" in cols:
-        ax.plot(t, cols["truth.battery_soh"], color="k", ls="--", label="SoH truth")
-    ax.set_ylabel("state of health [-]")
-    ax2 = ax.twinx()
-    ax2.plot(t, 1000.0 * cols["bat.r_int"], color="tab:green", lw=0.8, label="R_int estimate")
-    ax2.set_ylabel("R_int [mOhm]")
-    ax.legend(fontsize=7, loc="upper left")
-    ax2.legend(fontsize=7, loc="upper right")
-    ax.set_xlabel("time [s]")
+    _battery_soc_panel(axes[0], t, cols)
+    _battery_voltage_panel(axes[1], t, cols, m)
+    _battery_time_panel(axes[2], t, cols, t_to, t_cut)
+    _battery_health_panel(axes[3], t, cols)
 
     for a in axes:
         for tv, color, lab in ((t_to, "tab:gray", "takeoff"), (t_cut, "tab:red", "true cut-off"),

@@ -183,3 +183,55 @@ def test_quick_start_demo_from_a_fresh_clone(tmp_path: Path) -> None:
     where = subprocess.run([str(venv / "bin" / "python"), "-c", "import ftcstack; print(ftcstack.__file__)"],
                            cwd=tmp_path, env=env, capture_output=True, text=True, timeout=60)
     assert str(clone) in where.stdout, where.stdout + where.stderr
+
+
+def test_bench_figures_are_flat_named_with_units() -> None:
+    """Every number of the bench results under one flat name: airframes under stages.<name>,
+    FDD cases by label, fleet-capacity rows by count; strings and booleans left out."""
+    from ftcstack.harness.bench import compare_figures, flatten_figures
+    results = [
+        {"airframe": "quad_x4", "tick_hz": 250, "stages": {"attitude": {"median_us": 40.0, "overruns": 0}},
+         "lockstep_speedup": 9.5},
+        {"section": "fdd", "cases": [{"case": "X8 motor 1 off, ESC on", "airframe": "octo_x8_coax",
+                                      "esc": True, "hover": {"ticks": 10, "stage": {"median_us": 80.0}}}]},
+        {"section": "fleet_capacity", "largest_realtime_count": 4,
+         "rows": [{"count": 2, "median_factor": 1.0, "factors": [0.99, 1.01], "fleet": True}]},
+    ]
+    flat = flatten_figures(results)
+    assert flat == {"stages.quad_x4.tick_hz": 250.0, "stages.quad_x4.stages.attitude.median_us": 40.0,
+                    "stages.quad_x4.stages.attitude.overruns": 0.0, "stages.quad_x4.lockstep_speedup": 9.5,
+                    "fdd.x8_motor_1_off_esc_on.hover.ticks": 10.0,
+                    "fdd.x8_motor_1_off_esc_on.hover.stage.median_us": 80.0,
+                    "fleet_capacity.largest_realtime_count": 4.0, "fleet_capacity.n2.count": 2.0,
+                    "fleet_capacity.n2.median_factor": 1.0, "fleet_capacity.n2.factors.0": 0.99,
+                    "fleet_capacity.n2.factors.1": 1.01}
+    old = {"meta.git_commit": "abc", "stages.quad_x4.stages.attitude.median_us": 20.0, "gone_us": 1.0}
+    assert compare_figures(old, flat) == [("stages.quad_x4.stages.attitude.median_us", 20.0, 40.0, 2.0)]
+
+
+def test_bench_json_then_compare_with_an_earlier_file(tmp_path: Path) -> None:
+    """``bench --section flocking --json NEW --compare OLD``: NEW holds the metadata and every
+    printed figure; the comparison prints earlier, now and now / earlier for the figures in
+    both (OLD doctored: a known median, a zero, a figure the new run does not have)."""
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps({"meta.git_commit": "earlier", "meta.date_utc": "2026-01-01T00:00:00Z",
+                               "flocking.median_us": 1.0, "flocking.p99_us": 0.0, "gone.median_us": 5.0}))
+    new = tmp_path / "new.json"
+    proc = subprocess.run(CLI + ["bench", "--section", "flocking", "--json", str(new), "--compare", str(old)],
+                          capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    figures = json.loads(new.read_text())
+    assert {"meta.git_commit", "meta.python", "meta.numpy", "meta.date_utc"} <= set(figures)
+    assert figures["meta.numpy"] and figures["meta.python"].count(".") == 2
+    assert {"flocking.median_us", "flocking.p99_us", "flocking.pointmass_60s_wall_s"} <= set(figures)
+    assert "flocking_accel per call: median" in proc.stdout.split("== compare")[0]
+    lines = {ln.split()[0]: ln.split()[1:] for ln in proc.stdout.split("== compare", 1)[1].splitlines()[2:]
+             if ln.startswith("  flocking.")}
+    assert set(lines) == {"flocking.median_us", "flocking.p99_us"}
+    earlier, now, ratio = (float(x) for x in lines["flocking.median_us"])
+    assert earlier == 1.0 and now > 0 and ratio == pytest.approx(now, rel=1e-3)
+    assert lines["flocking.p99_us"][2] == "nan"
+    assert "gone.median_us" not in proc.stdout
+    bad = subprocess.run(CLI + ["bench", "--compare", str(tmp_path / "none.json")], capture_output=True,
+                         text=True, timeout=60)
+    assert bad.returncode == 2 and "--compare" in bad.stderr

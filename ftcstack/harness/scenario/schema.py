@@ -85,10 +85,11 @@ from typing import Any, Literal
 from ftcstack.config import (AirframeConfig, ConfigError, airframe_path, configs_dir,
                              list_airframes, load_dataclass, read_yaml, spec)
 from ftcstack.harness.sitl import WindConfig, WorldConfig
+from ftcstack.log_fields import FAULT_REPORT_SENSORS
 from ftcstack.params import ParamStore
 
 #: sensor names of FaultReport.isolated_sensors (= FaultTarget values of the sensors)
-SENSOR_NAMES: tuple[str, ...] = ("gyro", "accel", "gps", "baro", "mag", "esc_telemetry")
+SENSOR_NAMES: tuple[str, ...] = FAULT_REPORT_SENSORS
 #: airframe override shortcuts
 OVERRIDE_ALIASES = {"esc_telemetry": "sensors.esc_telemetry"}
 
