@@ -17,6 +17,7 @@ Command = Callable[[argparse.Namespace], int]
 
 
 def positive(text: str) -> float:
+    """An argparse type: a finite number > 0."""
     try:
         v = float(text)
     except ValueError:
@@ -28,6 +29,7 @@ def positive(text: str) -> float:
 
 
 def add_vehicle_args(p: argparse.ArgumentParser, default_airframe: str = "octo_x8_coax") -> None:
+    """--airframe, --seed, --exact-plant and the pace (--lockstep | --speedup N)."""
     p.add_argument("--airframe", default=default_airframe,
                    help=f"airframe name in configs/vehicles or a YAML path (default {default_airframe})")
     p.add_argument("--seed", type=int, default=0, help="seed of the plant's perturbation, noise and wind")
@@ -54,6 +56,7 @@ def build_parser(launch: Command) -> argparse.ArgumentParser:
 
 
 def _add_launch(sub, launch: Command) -> None:  # noqa: ANN001 - argparse subparsers
+    """``ftcstack launch``: one vehicle instance (the fleet flags from fleet_cli)."""
     sp = sub.add_parser("launch", help="start one vehicle instance; runs until Ctrl-C or SIGTERM")
     add_vehicle_args(sp)
     sp.add_argument("--instance", type=int, default=0, help="instance i: MAVLink sysid 1+i")
@@ -76,6 +79,7 @@ def _add_launch(sub, launch: Command) -> None:  # noqa: ANN001 - argparse subpar
 
 
 def _add_demo(sub) -> None:  # noqa: ANN001 - argparse subparsers
+    """``ftcstack demo``: the MAVLink demo flight."""
     sp = sub.add_parser("demo", help="fly an octocopter over MAVLink: takeoff, square with a "
                                      "motor failure, land; print a report",
                         description="Launches a vehicle process (ftcstack launch) on a free "
@@ -113,6 +117,7 @@ def _add_demo(sub) -> None:  # noqa: ANN001 - argparse subparsers
 
 
 def _add_tools(sub) -> None:  # noqa: ANN001 - argparse subparsers
+    """``ftcstack plot``, ``bench``, ``airframes``."""
     sp = sub.add_parser("plot", help="PNG of position, attitude, rates and actuators of a log")
     sp.add_argument("log", help="a log file written by ftcstack")
     sp.add_argument("-o", "--output", default=None, help="PNG path (default: next to the log)")
@@ -134,6 +139,7 @@ def _add_tools(sub) -> None:  # noqa: ANN001 - argparse subparsers
 
 
 def _add_scenarios(sub) -> None:  # noqa: ANN001 - argparse subparsers
+    """``ftcstack scenario`` and ``campaign``."""
     sp = sub.add_parser("scenario", help="run a fault scenario (lockstep) and score it",
                         description="Runs configs/scenarios/NAME.yaml (or a YAML path) in "
                                     "lockstep, prints the metrics and the checks of its expect: "
