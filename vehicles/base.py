@@ -1,16 +1,27 @@
 """The one plant interface every simulated vehicle implements.
 
-A plant owns the world's truth. Per autopilot tick the SITL wiring calls::
+A plant owns the world's truth. Per stack tick the SITL wiring calls::
 
-    frame = plant.step(command, t_us)   # integrate physics over one tick, return sensor samples
+    observation = plant.step(command, t_us)   # integrate physics over one tick, sample sensors
 
-``command`` is the stack's :class:`ftcstack.topics.ActuatorCommand` (unit per actuator kind),
-``frame`` a :class:`ftcstack.topics.SensorFrame` with what the sensors measured. ``truth()``
-returns the plant's true state for logs, metrics and tests; it is never handed to the stack.
+with the command and observation topics of the plant's family:
 
-Faults are injected here (the world breaks) through :meth:`Plant.apply_fault` (a
-:class:`vehicles.faults.FaultSpec`, actuators and sensors) or :meth:`Plant.set_actuator_fault`; the
-stack only ever sees their consequences in the sensors.
+* the multirotor (:class:`vehicles.multirotor.MultirotorPlant`): ``command`` an
+  :class:`ftcstack.topics.ActuatorCommand` (ESC duty per rotor), observation a
+  :class:`ftcstack.topics.SensorFrame` (IMU, GPS, baro, mag, power module, ESC telemetry),
+  truth a :class:`PlantTruth`;
+* the papers' plants (vehicles/longitudinal.py, rlv.py, trms.py, uuv.py): ``command`` a
+  :class:`ftcstack.topics.PlantCommand` (``u`` in the order and units the plant module
+  documents), observation a :class:`ftcstack.topics.PlantSample` (``y``, ``u_measured``), truth
+  a flat ``dict[str, float]`` (the plant's state by name).
+
+``truth()`` is for the harness (logs, metrics, tests); it is never handed to the stack.
+
+Faults are injected here (the world breaks): every plant takes an :class:`ActuatorFault` on one
+of its ``actuators`` (:meth:`Plant.inject_actuator_fault` / :meth:`Plant.clear_actuator_fault`)
+and a :class:`vehicles.faults.FaultSpec` on any target in its ``fault_targets``
+(:meth:`Plant.apply_fault` / :meth:`Plant.clear_fault`, what the SITL fault schedule calls); the
+stack only ever sees their consequences in the observations.
 
 This module imports nothing of the stack but :mod:`ftcstack.topics`.
 """
@@ -21,19 +32,28 @@ import abc
 import math
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import ClassVar, Generic, TypeVar
 
 import numpy as np
 
-from ftcstack.topics import ActuatorCommand, ActuatorSpec, SensorFrame
+from ftcstack.topics import ActuatorCommand, ActuatorSpec, PlantCommand, PlantSample, SensorFrame
+from vehicles.faults import FaultKind, FaultSpec, FaultTarget
+
+#: the command a plant takes, the observation it returns, its truth
+CommandT = TypeVar("CommandT", ActuatorCommand, PlantCommand)
+ObservationT = TypeVar("ObservationT", SensorFrame, PlantSample)
+TruthT = TypeVar("TruthT")
 
 
 class ActuatorFaultKind(str, Enum):
-    """Actuator fault models (REFERENCE §002 failure model)."""
+    """Actuator fault models (the failure model of the adaptive robust FTC thesis: loss of
+    effectiveness, lock-in-place, float/off)."""
 
     EFFECTIVENESS = "effectiveness"  #: steady output at a given command scaled by ``value`` in
                                      #: [0, 1]: B_f = B diag(e) (motor: thrust and torque x e)
-    STUCK = "stuck"                  #: command frozen at ``value`` (command units; NaN = the
-                                     #: command at injection)
+    STUCK = "stuck"                  #: frozen at ``value`` in the actuator's command unit
+                                     #: (multirotor: the ESC holds that duty; papers' plants:
+                                     #: jammed at that position); NaN = where it is at injection
     OFF = "off"                      #: no output at all (motor stopped)
     PROP_DAMAGE = "prop_damage"      #: rotor spins as commanded but gives ``value`` of its thrust
     INTERMITTENT = "intermittent"    #: OFF for ``duty_cycle * period_s`` at the start of every
@@ -141,36 +161,77 @@ class PlantTruth:
     battery_capacity_ah: float = float("nan")
 
 
-class Plant(abc.ABC):
-    """A simulated vehicle. Subclasses: :class:`vehicles.multirotor.MultirotorPlant`, ..."""
+class Plant(abc.ABC, Generic[CommandT, ObservationT, TruthT]):
+    """A simulated vehicle: :class:`vehicles.multirotor.MultirotorPlant`,
+    :class:`vehicles.longitudinal.LongitudinalPlant`, :class:`vehicles.rlv.RLVAttitudePlant`,
+    :class:`vehicles.trms.TrmsPlant`, :class:`vehicles.uuv.UUVSteeringPlant`."""
 
-    #: the actuators, numbered as in the airframe YAML (index 0 = actuator 1)
+    #: the actuators, in command order (index 0 = actuator 1)
     actuators: tuple[ActuatorSpec, ...]
+    #: the FaultSpec targets :meth:`apply_fault` takes (default: the plant's actuators)
+    fault_targets: ClassVar[frozenset[FaultTarget]] = frozenset({FaultTarget.ACTUATOR})
 
     @abc.abstractmethod
-    def step(self, command: ActuatorCommand, t_us: int) -> SensorFrame:
-        """Integrate from the current time to ``t_us`` holding ``command``; return the sensor
-        samples due in that interval (IMU always; others at their rates)."""
+    def step(self, command: CommandT, t_us: int) -> ObservationT:
+        """Integrate from the current time to ``t_us`` holding ``command``; return what the
+        sensors measured there (the multirotor: the samples due in that interval)."""
 
     @abc.abstractmethod
-    def truth(self) -> PlantTruth:
-        """The true state now."""
+    def truth(self) -> TruthT:
+        """The true state now (for the harness, never for the stack)."""
 
     @abc.abstractmethod
-    def set_actuator_fault(self, fault: ActuatorFault | None, index: int | None = None) -> None:
-        """Inject ``fault`` (replacing any on that actuator); ``None`` with ``index`` clears it."""
-
-    def apply_fault(self, spec) -> None:
-        """Apply a :class:`vehicles.faults.FaultSpec` now (motor or sensor; the caller does the
-        timing). Plants without a fault model refuse."""
-        raise NotImplementedError(f"{type(self).__name__} has no fault injection")
-
-    def clear_fault(self, target, instance: int = 0) -> None:
-        """Clear the fault of ``target`` (a FaultTarget; motor ``instance``, 0 = all)."""
-        raise NotImplementedError(f"{type(self).__name__} has no fault injection")
+    def inject_actuator_fault(self, fault: ActuatorFault) -> None:
+        """Inject ``fault`` on actuator ``fault.index`` (replacing any there). A kind the plant
+        does not model raises ValueError."""
 
     @abc.abstractmethod
-    def nominal_effectiveness(self) -> np.ndarray:
-        """(n_virtual x n_actuators) nominal effectiveness B of the airframe's declared geometry:
-        how a unit of each actuator's effort moves the virtual inputs (for a multirotor: rotor
-        thrust in N -> [Mx, My, Mz, T])."""
+    def clear_actuator_fault(self, index: int | None = None) -> None:
+        """Repair actuator ``index`` (None = every actuator)."""
+
+    def apply_fault(self, spec: FaultSpec) -> None:
+        """Apply a :class:`vehicles.faults.FaultSpec` now (the caller does the timing). This
+        default takes target ``actuator`` (instance 0 = every actuator) onto
+        :meth:`inject_actuator_fault`; plants with sensor and battery faults override it."""
+        if spec.target != FaultTarget.ACTUATOR:
+            raise ValueError(f"{type(self).__name__}: no {spec.target.value} faults "
+                             f"(targets: {', '.join(sorted(t.value for t in self.fault_targets))})")
+        kind = _ACTUATOR_KINDS[spec.kind]
+        for i in self._actuator_indices(spec.instance):
+            self.inject_actuator_fault(ActuatorFault(i, kind, float(spec.value)))
+
+    def clear_fault(self, target: FaultTarget | str, instance: int = 0) -> None:
+        """Clear the fault of ``target`` (actuator ``instance``, 0 = all)."""
+        if FaultTarget(target) != FaultTarget.ACTUATOR:
+            raise ValueError(f"{type(self).__name__}: no {FaultTarget(target).value} faults")
+        if int(instance) == 0:
+            self.clear_actuator_fault(None)
+        else:
+            for i in self._actuator_indices(instance):
+                self.clear_actuator_fault(i)
+
+    def _actuator_indices(self, instance: int) -> list[int]:
+        n = len(self.actuators)
+        if not 0 <= int(instance) <= n:
+            raise ValueError(f"no actuator {instance} (1..{n}, 0 = all)")
+        return list(range(n)) if int(instance) == 0 else [int(instance) - 1]
+
+
+#: FaultSpec kinds of target ``actuator`` -> the actuator fault models
+_ACTUATOR_KINDS = {FaultKind.OFF: ActuatorFaultKind.OFF,
+                   FaultKind.EFFECTIVENESS: ActuatorFaultKind.EFFECTIVENESS,
+                   FaultKind.STUCK: ActuatorFaultKind.STUCK}
+
+
+def paper_fault_kind(fault: ActuatorFault) -> tuple[str, float]:
+    """An :class:`ActuatorFault` in the papers' plants' own vocabulary: ("effectiveness", e),
+    ("lock", position; NaN = where it is) or ("off", 0). Other kinds raise ValueError."""
+    kind = ActuatorFaultKind(fault.kind)
+    if kind == ActuatorFaultKind.EFFECTIVENESS:
+        return "effectiveness", float(fault.value)
+    if kind == ActuatorFaultKind.STUCK:
+        return "lock", float(fault.value)
+    if kind == ActuatorFaultKind.OFF:
+        return "off", 0.0
+    raise ValueError(f"actuator fault {kind.value!r} is not modelled on this plant "
+                     "(effectiveness, stuck, off)")

@@ -22,8 +22,12 @@ Targets and kinds (``value`` unit in brackets)::
                   capacity_loss [value = fraction in (0, 1) of the remaining charge lost at once]
     battery_sensor  offset [vector dV_V, dI_A added to the power module's reading] |
                   gain [vector gV, gI multiplying it, e.g. 1,1.05 = +5 % current gain error]
+    actuator      (the papers' plants) off | effectiveness [e in 0..1: the actuator's force and
+                  moment scaled by e] | stuck [jammed at value, the actuator's command unit;
+                  NaN = where it is]
 
-``instance``: motor number 1..N of the airframe YAML, 0 = all motors (as PX4); battery
+``instance``: motor number 1..N of the airframe YAML, 0 = all motors (as PX4); actuator: its
+number 1..n in the plant's command order, 0 = all; battery
 weak_cell: the cell number 1..n; other sensors and faults have one instance (1).
 
 Compact text form (``ftcstack launch --fault``, :func:`parse_fault`)::
@@ -41,8 +45,8 @@ Compact text form (``ftcstack launch --fault``, :func:`parse_fault`)::
     battery:capacity_loss=0.2@300   a fifth of the remaining charge lost at t = 300 s
     battery_sensor:gain=1,1.05      current reads 5 % high | battery_sensor:offset=0,0.5@0
 
-(no ``@``: at once; no ``+``: until cleared). MAV_CMD_INJECT_FAILURE maps onto FaultSpecs with
-:func:`spec_from_mavlink` (see docs/MAVLINK.md, failure injection).
+(no ``@``: at once; no ``+``: until cleared). MAV_CMD_INJECT_FAILURE is mapped onto FaultSpecs
+by the harness (ftcstack/harness/failure_injection.py, one table per vehicle kind; docs/MAVLINK.md).
 
 This module imports nothing of the stack.
 """
@@ -64,6 +68,7 @@ class FaultTarget(str, Enum):
     ESC_TELEMETRY = "esc_telemetry"
     BATTERY = "battery"
     BATTERY_SENSOR = "battery_sensor"
+    ACTUATOR = "actuator"          #: an actuator of a papers' plant (rudder, surface, drive)
 
 
 class FaultKind(str, Enum):
@@ -97,7 +102,10 @@ ALLOWED_KINDS: dict[FaultTarget, frozenset[FaultKind]] = {
     FaultTarget.ESC_TELEMETRY: frozenset({FaultKind.OFF}),
     FaultTarget.BATTERY: frozenset({FaultKind.WEAK_CELL, FaultKind.CAPACITY_LOSS}),
     FaultTarget.BATTERY_SENSOR: frozenset({FaultKind.OFFSET, FaultKind.GAIN}),
+    FaultTarget.ACTUATOR: frozenset({FaultKind.OFF, FaultKind.EFFECTIVENESS, FaultKind.STUCK}),
 }
+#: targets numbered like actuators: ``instance`` = actuator number 1..n, 0 = all of them
+INDEXED_TARGETS = frozenset({FaultTarget.MOTOR, FaultTarget.ACTUATOR})
 #: targets whose ``vector`` is 2 numbers (the power module: voltage, current)
 VECTOR2_TARGETS = frozenset({FaultTarget.BATTERY_SENSOR})
 
@@ -147,7 +155,7 @@ class FaultSpec:
                 return f"battery weak_cell: instance must be a cell number >= 1, got {self.instance}"
             if not (math.isfinite(self.value) and 0.0 < self.value <= 1.0):
                 return f"battery weak_cell: value (capacity factor) must be in (0, 1], got {self.value}"
-        elif self.target != FaultTarget.MOTOR and self.instance != 1:
+        elif self.target not in INDEXED_TARGETS and self.instance != 1:
             return f"{self.target.value}: instance must be 1, got {self.instance}"
         if self.kind == FaultKind.CAPACITY_LOSS and not (
                 math.isfinite(self.value) and 0.0 < self.value < 1.0):
@@ -157,8 +165,9 @@ class FaultSpec:
                 return f"battery_sensor {self.kind.value}: vector must be 2 finite numbers (V, A), got {self.vector}"
             if self.kind == FaultKind.GAIN and not all(v > 0.0 for v in self.vector):
                 return f"battery_sensor gain: both gains must be > 0, got {self.vector}"
-        if self.target == FaultTarget.MOTOR and self.instance < 0:
-            return f"motor: instance must be 0 (all) or a motor number, got {self.instance}"
+        if self.target in INDEXED_TARGETS and self.instance < 0:
+            return (f"{self.target.value}: instance must be 0 (all) or an {self.target.value} "
+                    f"number, got {self.instance}")
         if self.kind in (FaultKind.EFFECTIVENESS, FaultKind.PROP_DAMAGE) and not 0.0 <= self.value <= 1.0:
             return f"{self.kind.value}: value must be in [0, 1], got {self.value}"
         if self.target == FaultTarget.MOTOR and self.kind == FaultKind.STUCK and not (
@@ -189,7 +198,7 @@ class FaultSpec:
         """Short human text: 'motor 1 off', 'motor all effectiveness 0.5', 'gyro bias_step
         (0, 0, 0.05)'."""
         who = self.target.value
-        if self.target == FaultTarget.MOTOR:
+        if self.target in INDEXED_TARGETS:
             who += f" {self.instance or 'all'}"
         elif self.kind == FaultKind.WEAK_CELL:
             who += f" cell {self.instance}"
@@ -251,8 +260,9 @@ def parse_fault(text: str) -> FaultSpec:
             instance = int(parts[1])
         except ValueError:
             raise ValueError(f"bad fault '{src}': instance '{parts[1]}' is not an integer") from None
-    elif target == FaultTarget.MOTOR:
-        raise ValueError(f"bad fault '{src}': motor needs an instance (motor:N:KIND, 0 = all)")
+    elif target in INDEXED_TARGETS:
+        t = target.value
+        raise ValueError(f"bad fault '{src}': {t} needs an instance ({t}:N:KIND, 0 = all)")
     elif target == FaultTarget.BATTERY and parts[-1] == FaultKind.WEAK_CELL.value:
         raise ValueError(f"bad fault '{src}': weak_cell needs a cell (battery:CELL:weak_cell=FACTOR)")
     else:
@@ -297,140 +307,5 @@ def parse_fault(text: str) -> FaultSpec:
         raise ValueError(f"bad fault '{src}': {e}") from None
 
 
-# --------------------------------------------------------------------------- MAV_CMD_INJECT_FAILURE
-
-#: MAVLink FAILURE_UNIT values (common.xml) and the targets they map to
-FAILURE_UNIT_TARGETS: dict[int, FaultTarget] = {
-    0: FaultTarget.GYRO,       # FAILURE_UNIT_SENSOR_GYRO
-    1: FaultTarget.ACCEL,      # FAILURE_UNIT_SENSOR_ACCEL
-    2: FaultTarget.MAG,        # FAILURE_UNIT_SENSOR_MAG
-    3: FaultTarget.BARO,       # FAILURE_UNIT_SENSOR_BARO
-    4: FaultTarget.GPS,        # FAILURE_UNIT_SENSOR_GPS
-    100: FaultTarget.BATTERY,  # FAILURE_UNIT_SYSTEM_BATTERY
-    101: FaultTarget.MOTOR,    # FAILURE_UNIT_SYSTEM_MOTOR
-}
-#: MAVLink FAILURE_TYPE values
-FAILURE_TYPE_NAMES = {0: "OK", 1: "OFF", 2: "STUCK", 3: "GARBAGE", 4: "WRONG", 5: "SLOW",
-                      6: "DELAYED", 7: "INTERMITTENT"}
-#: GARBAGE on gyro/accel without a (>= 1) param4: the noise multiplier used
-GARBAGE_DEFAULT_NOISE = 10.0
-
-
-class FailureRefused(ValueError):
-    """MAV_CMD_INJECT_FAILURE refused: ``unsupported`` True = MAV_RESULT_UNSUPPORTED, else DENIED."""
-
-    def __init__(self, text: str, unsupported: bool = False) -> None:
-        super().__init__(text)
-        self.unsupported = unsupported
-
-
-def spec_from_mavlink(unit: int, failure_type: int, instance: int, p4: float = math.nan,
-                      p5: float = math.nan, p6: float = math.nan, p7: float = math.nan, *,
-                      n_motors: int, start_s: float = 0.0) -> FaultSpec | None:
-    """MAV_CMD_INJECT_FAILURE (param1 unit, param2 type, param3 instance, param4..7 the
-    ftcstack extension) -> the FaultSpec to inject, or None for FAILURE_TYPE_OK (= clear).
-
-    Standard part as PX4 SITL (SimulatorMavlink / FailureInjector): sensors OFF = no samples
-    (gyro/accel: NaN samples, the IMU clocks the loop), STUCK = the last sample repeated (not
-    GPS); motors OFF, instance 0 = all. Extension (documented in docs/MAVLINK.md):
-
-    * motor STUCK: at the present duty, or at duty param4 when in [0, 1] (0 = unset = present);
-      motor WRONG: effectiveness param4 in [0, 1], or, with param5 = 1, propeller damage
-      (thrust param4 at unchanged speed); motor INTERMITTENT: off for param5 (default 0.5) of
-      every param4 s (default 1 s).
-    * gyro/accel WRONG: bias step (param5, param6, param7) FRD if any is non-zero, else param4
-      on the z axis (rad/s | m/s^2); baro WRONG: bias step param4 Pa.
-    * gyro/accel GARBAGE: noise burst, param4 = noise multiplier (>= 1, default 10). (GPS
-      GARBAGE stays unsupported, as in PX4: a GPS noise burst comes from a scenario or --fault.)
-    * battery (FAILURE_UNIT_SYSTEM_BATTERY) WRONG: capacity loss, param4 = fraction of the
-      remaining charge lost in (0, 1); with param5 = a cell number >= 1: that cell weak, param4
-      = its capacity factor in (0, 1]. (Battery OFF, a dead bus, is not modelled: unsupported.)
-
-    Raises :class:`FailureRefused` with the reason (out-of-range instance or parameter,
-    unsupported combination)."""
-    target = FAILURE_UNIT_TARGETS.get(int(unit))
-    tname = FAILURE_TYPE_NAMES.get(int(failure_type))
-    if target is None:
-        raise FailureRefused(f"Failure unit {unit} not supported", unsupported=True)
-    if tname is None:
-        raise FailureRefused(f"Failure type {failure_type} unknown")
-    if target == FaultTarget.MOTOR:
-        if not 0 <= instance <= n_motors:
-            raise FailureRefused(f"Failure injection: no motor {instance} (1..{n_motors}, 0 = all)")
-    elif target == FaultTarget.BATTERY:
-        if instance not in (0, 1):
-            raise FailureRefused(f"Failure injection: no battery instance {instance} (0 or 1)")
-        instance = 1
-    elif instance not in (0, 1):
-        raise FailureRefused(f"Failure injection: no {target.value} instance {instance} (0 or 1)")
-    else:
-        instance = 1
-    if tname == "OK":
-        return None
-    unset4 = not math.isfinite(p4) or p4 == 0.0
-    kw: dict = dict(instance=instance, start_s=max(0.0, float(start_s)),
-                    label=f"MAV_CMD_INJECT_FAILURE {target.value} {tname}")
-
-    def refuse(why: str = "") -> FailureRefused:
-        return FailureRefused(why or f"Failure type {tname} not supported for {target.value}",
-                              unsupported=not why)
-
-    if target == FaultTarget.MOTOR:
-        if tname == "OFF":
-            return FaultSpec(target, FaultKind.OFF, **kw)
-        if tname == "STUCK":
-            if not unset4 and not 0.0 <= p4 <= 1.0:
-                raise refuse("Failure injection: param4 (stuck duty) must be in [0, 1]")
-            return FaultSpec(target, FaultKind.STUCK, value=math.nan if unset4 else p4, **kw)
-        if tname == "WRONG":
-            if not (math.isfinite(p4) and 0.0 <= p4 <= 1.0):
-                raise refuse("Failure injection: param4 (effectiveness) must be in [0, 1]")
-            kind = FaultKind.PROP_DAMAGE if p5 == 1.0 else FaultKind.EFFECTIVENESS
-            return FaultSpec(target, kind, value=float(p4), **kw)
-        if tname == "INTERMITTENT":
-            period = 1.0 if unset4 else p4
-            duty = 0.5 if (not math.isfinite(p5) or p5 == 0.0) else p5
-            if not (period > 0.0 and 0.0 < duty < 1.0):
-                raise refuse("Failure injection: param4 (period s) > 0 and 0 < param5 (duty cycle) < 1")
-            return FaultSpec(target, FaultKind.INTERMITTENT, period_s=period, duty_cycle=duty, **kw)
-        raise refuse()
-    if target == FaultTarget.BATTERY:
-        if tname != "WRONG":
-            raise refuse()
-        cell = int(p5) if (math.isfinite(p5) and p5 >= 1.0 and float(p5).is_integer()) else 0
-        if cell:
-            if not (math.isfinite(p4) and 0.0 < p4 <= 1.0):
-                raise refuse("Failure injection: param4 (cell capacity factor) must be in (0, 1]")
-            kw["instance"] = cell
-            return FaultSpec(target, FaultKind.WEAK_CELL, value=float(p4), **kw)
-        if not (math.isfinite(p4) and 0.0 < p4 < 1.0):
-            raise refuse("Failure injection: param4 (fraction of the charge lost) must be in (0, 1)")
-        return FaultSpec(target, FaultKind.CAPACITY_LOSS, value=float(p4), **kw)
-    imu = target in (FaultTarget.GYRO, FaultTarget.ACCEL)
-    if tname == "OFF":
-        kind = {FaultTarget.MAG: FaultKind.OFF, FaultTarget.GPS: FaultKind.LOSS}.get(target, FaultKind.DROPOUT)
-        return FaultSpec(target, kind, **kw)
-    if tname == "STUCK" and target != FaultTarget.GPS:
-        return FaultSpec(target, FaultKind.STUCK, **kw)
-    if tname == "GARBAGE" and imu:
-        mult = GARBAGE_DEFAULT_NOISE if unset4 else p4
-        if not (math.isfinite(mult) and mult >= 1.0):
-            raise refuse("Failure injection: param4 (noise multiplier) must be >= 1")
-        return FaultSpec(target, FaultKind.NOISE_BURST, value=mult, **kw)
-    if tname == "WRONG" and imu:
-        vec = tuple(0.0 if not math.isfinite(v) else float(v) for v in (p5, p6, p7))
-        if not any(vec):
-            if not math.isfinite(p4) or p4 == 0.0:
-                raise refuse("Failure injection: WRONG needs a bias: param4 (z) or param5..7 (x, y, z)")
-            vec = (0.0, 0.0, float(p4))
-        return FaultSpec(target, FaultKind.BIAS_STEP, vector=vec, **kw)
-    if tname == "WRONG" and target == FaultTarget.BARO:
-        if not math.isfinite(p4) or p4 == 0.0:
-            raise refuse("Failure injection: WRONG on baro needs param4 (bias, Pa)")
-        return FaultSpec(target, FaultKind.BIAS_STEP, value=float(p4), **kw)
-    raise refuse()
-
-
-__all__ = ["ALLOWED_KINDS", "FAILURE_TYPE_NAMES", "FAILURE_UNIT_TARGETS", "FailureRefused",
-           "FaultKind", "FaultSpec", "FaultTarget", "VECTOR2_TARGETS", "parse_fault",
-           "spec_from_mavlink"]
+__all__ = ["ALLOWED_KINDS", "INDEXED_TARGETS", "FaultKind", "FaultSpec", "FaultTarget",
+           "VECTOR2_TARGETS", "parse_fault"]

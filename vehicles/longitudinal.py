@@ -1,5 +1,5 @@
-"""Longitudinal transport aircraft at constant speed: the world of REFERENCE §001 (Dhadekar &
-Talole 2018, eq. (1)-(3)), with the Boeing 747 coefficients of configs/plants/
+"""Longitudinal transport aircraft at constant speed: the world of Dhadekar & Talole,
+"Fault Tolerant Longitudinal Aircraft Control" (IFAC ACODS 2018), eq. (1)-(3), with the Boeing 747 coefficients of configs/plants/
 transport_longitudinal.yaml (Heffley & Jewell 1972, condition 7, via Caughey Table 5.3).
 
 State x = [gamma, theta, q, de_lag, ds_lag] (rad, rad, rad/s, rad, rad):
@@ -42,7 +42,8 @@ import math
 import numpy as np
 
 from ftcstack.config import PlantTable
-from ftcstack.topics import PlantCommand, PlantSample
+from ftcstack.topics import ActuatorKind, ActuatorSpec, PlantCommand, PlantSample
+from vehicles.base import ActuatorFault, Plant, paper_fault_kind
 
 #: aerodynamic derivatives the plant perturbs when ``exact=False``
 _PERTURBED = ("CL_alpha", "Cm_alpha", "Cm_alphadot", "Cm_q", "Cm_delta_e", "CL_delta_e")
@@ -50,7 +51,7 @@ _KINDS = ("effectiveness", "lock", "off")
 
 
 def model_coefficients(p: dict) -> dict[str, float]:
-    """a0..a4, be, bs (REFERENCE §001) from the flight condition and the derivatives in ``p``."""
+    """a0..a4, be, bs (Dhadekar & Talole 2018) from the flight condition and the derivatives in ``p``."""
     V = float(p["mach"]) * float(p["sound_speed_mps"])
     m = float(p["weight_N"]) / float(p["g_mps2"])
     qbar = 0.5 * float(p["rho_kgpm3"]) * V * V
@@ -70,7 +71,7 @@ def model_coefficients(p: dict) -> dict[str, float]:
             "theta0": math.radians(float(p["theta0_deg"]))}
 
 
-class LongitudinalPlant:
+class LongitudinalPlant(Plant[PlantCommand, PlantSample, dict[str, float]]):
     """The §001 world: (gamma, theta, q) + two first-order surface actuators, faults on the
     surface outputs, the 1-cos gust and the sinusoidal input disturbance."""
 
@@ -90,6 +91,9 @@ class LongitudinalPlant:
         self.dt_s = float(table["plant_dt_s"])
         self.tau_act_s = float(table["actuator_tau_s"])
         self.delta_max_rad = math.radians(float(table["delta_max_deg"]))
+        lim = self.delta_max_rad
+        self.actuators = tuple(ActuatorSpec(n, ActuatorKind.SURFACE, -lim, lim)
+                               for n in ("elevator", "stabilizer"))
         self.sig_y = np.radians([float(table["gamma_noise_deg"]), float(table["theta_noise_deg"]),
                                  float(table["q_noise_degps"])])
         self.sig_u = math.radians(float(table["surface_noise_deg"]))
@@ -123,6 +127,13 @@ class LongitudinalPlant:
             self._faults.clear()
         else:
             self._faults.pop(index, None)
+
+    def inject_actuator_fault(self, fault: ActuatorFault) -> None:
+        """The :class:`vehicles.base.Plant` interface: :meth:`set_actuator_fault`."""
+        self.set_actuator_fault(int(fault.index), *paper_fault_kind(fault))
+
+    def clear_actuator_fault(self, index: int | None = None) -> None:
+        self.clear_faults(index)
 
     def start_gust(self, now_us: int) -> None:
         """Start the discrete 1-cos gust (eq. 33) at ``now_us``."""

@@ -31,29 +31,13 @@ start of each substep and held over it (the pack's open-circuit part once per ti
 rotor gyroscopic torques and the spin-up reaction torque (J_i w_i'), blade flapping, ground effect.
 ``truth().accel_ned_m_s2`` is the tick average dv/dt.
 
-Actuator faults (:class:`vehicles.base.ActuatorFault`):
+Actuator faults (:class:`vehicles.base.ActuatorFault`): effectiveness, stuck, off,
+intermittent, prop_damage, see vehicles/multirotor_faults.py; sensor, battery and power-module
+faults through :class:`vehicles.faults.FaultSpec` there too.
 
-* ``EFFECTIVENESS`` (value e in [0, 1]): B_f = B diag(e) as in the FTC literature (REFERENCE
-  §004, B_f = B (I - Gamma)): at a given duty the rotor's *steady* thrust and drag torque are e
-  times the healthy ones. Modelled as a degraded ESC/motor that reaches only sqrt(e) of the speed
-  the command would give: once per tick the ESC applies the duty that holds, at steady state,
-  ``w_f = sqrt(e) w_h(d, V)`` (``w_h`` = steady speed of the healthy motor at duty d and voltage
-  V, from the motor equations below), so ``T_f = k_T w_f^2 = e T_h``. The rotor turns slower and
-  draws less current: ESC telemetry shows it. e = 0 leaves the rotor connected at zero duty.
-* ``STUCK`` (value = duty; NaN = the duty commanded at injection): the ESC holds that duty
-  whatever is commanded.
-* ``OFF``: the motor is disconnected (no current, no torque); the rotor spins down by its drag.
-* ``INTERMITTENT``: OFF during the first ``duty_cycle * period_s`` of every ``period_s`` (phase
-  from the injection), healthy otherwise; evaluated per tick.
-* ``PROP_DAMAGE`` (value p): the thrust and the drag (yaw) torque the rotor puts on the body are
-  scaled by p, while the motor, its ESC and its load are modelled as before: the rotor keeps the
-  commanded speed and current (as behind a speed-governed ESC; the small load change of a real
-  damaged blade is neglected), so ESC telemetry cannot see the fault, only the motion can.
-
-``truth().thrust_effectiveness`` is the injected truth per rotor (1, e, p, 0; INTERMITTENT 0/1
-by phase; NaN for STUCK).
-
-Battery: :class:`vehicles.battery.LipoPack` (per-cell equivalent circuit, REFERENCE §003), the
+Battery: :class:`vehicles.battery.LipoPack` (per-cell equivalent circuit of the battery prognostics
+chapter of Theilliol, Zhang, Chamseddine et al., "Fault-Tolerant Control Methods Design:
+Applications to UAVs Testbed"), the
 installed pack's truth from ``WorldConfig.battery`` (initial SoC, SoH, cycles). Its terminal
 voltage is affine in the present current (V = v0 - R_int I, v0 = OCV - V_d taken once per
 tick); the pack is integrated per substep (SoC, V_d). Battery faults (target ``battery``:
@@ -73,7 +57,6 @@ isolated thrust (N); the body gets ``eta_i u_i`` of force, so the columns are
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -81,132 +64,21 @@ from ftcstack.config import AirframeConfig
 from ftcstack.topics import ActuatorCommand, ActuatorKind, ActuatorSpec, SensorFrame
 from vehicles.base import ActuatorFault, ActuatorFaultKind, Plant, PlantTruth, WorldConfig
 from vehicles.battery import LipoPack
-from vehicles.faults import FaultKind, FaultSpec, FaultTarget
+from vehicles.faults import FaultTarget
 from vehicles.geodesy import LocalFrame
+from vehicles.multirotor_faults import MultirotorFaults
+from vehicles.multirotor_params import (MultirotorParams, draw_params, ke_from_kv,  # noqa: F401
+                                        max_thrust_to_weight, nominal_hover_duty, quat_to_euler)
 from vehicles.sensors import (BaroSensor, EscTelemetrySensor, GpsSensor, ImuSensor, MagSensor,
-                              PowerModuleSensor, SensorFault)
+                              PowerModuleSensor)
 from vehicles.wind import WindField
 
 GROUND_FRICTION_MU = 0.6
 
 
-def ke_from_kv(kv_rpm_per_v: float) -> float:
-    """Back-EMF / torque constant K_E = 60 / (2 pi KV), V s/rad = N m/A."""
-    return 60.0 / (2.0 * math.pi * kv_rpm_per_v)
-
-
-@dataclass(frozen=True)
-class MultirotorParams:
-    """The plant's true parameters (nominal airframe + seeded perturbation). Arrays per rotor."""
-
-    mass_kg: float
-    inertia_kg_m2: np.ndarray          # (3,) Ixx, Iyy, Izz
-    rotor_pos_frd_m: np.ndarray        # (n, 3)
-    spin: np.ndarray                   # (n,) +1 CCW from above, -1 CW
-    thrust_efficiency: np.ndarray      # (n,)
-    kt_n_s2_rad2: np.ndarray           # (n,)
-    kq_nm_s2_rad2: np.ndarray          # (n,)
-    time_constant_s: np.ndarray        # (n,) speed time constant at hover
-    rotor_inertia_kg_m2: np.ndarray    # (n,) J_i from time_constant_s
-    ke_v_s_rad: float
-    resistance_ohm: float
-    friction_nm_s_rad: float
-    duty_max: float
-    hover_speed_rad_s: float           # equal-speed hover: sum eta k_T w^2 = m g
-    drag_linear_n_s_m: np.ndarray      # (3,)
-    drag_quadratic_n_s2_m2: np.ndarray # (3,)
-    drag_rotational_nm_s_rad: np.ndarray  # (3,)
-    gravity_m_s2: float
-
-    @property
-    def n_rotors(self) -> int:
-        return len(self.kt_n_s2_rad2)
-
-    def steady_speed(self, i: int, duty: float, volts: float) -> float:
-        """Steady rotor speed at ``duty`` and terminal voltage ``volts``: root of
-        k_Q w^2 + (K_E^2 / R + D_f) w - K_E V d / R = 0."""
-        ke, r = self.ke_v_s_rad, self.resistance_ohm
-        a = float(self.kq_nm_s2_rad2[i])
-        b = ke * ke / r + self.friction_nm_s_rad
-        c = -ke * volts * duty / r
-        return (-b + math.sqrt(b * b - 4.0 * a * c)) / (2.0 * a)
-
-    def steady_duty(self, i: int, speed_rad_s: float, volts: float) -> float:
-        """Duty holding ``speed_rad_s`` at ``volts``: V d = K_E w + R (k_Q w^2 + D_f w) / K_E."""
-        ke, r = self.ke_v_s_rad, self.resistance_ohm
-        w = speed_rad_s
-        return (ke * w + r * (float(self.kq_nm_s2_rad2[i]) * w * w + self.friction_nm_s_rad * w) / ke) / volts
-
-
-def draw_params(airframe: AirframeConfig, world: WorldConfig,
-                rng: np.random.Generator | None) -> MultirotorParams:
-    """True parameters: nominal * (1 + U(-b, b)) per airframe.perturbation (mass; inertia per
-    axis; k_T and time constant per motor); ``rng=None`` gives the nominal airframe. Izz is
-    capped at Ixx + Iyy (a physical body)."""
-    pert = airframe.perturbation
-    n = len(airframe.rotors)
-
-    def u(b: float, size: int | None = None):
-        if rng is None:
-            return 1.0 if size is None else np.ones(size)
-        return 1.0 + rng.uniform(-b, b, size)
-
-    mass = airframe.mass_kg * float(u(pert.mass))
-    inertia = np.asarray(airframe.inertia_kg_m2, dtype=float) * u(pert.inertia, 3)
-    inertia[2] = min(inertia[2], inertia[0] + inertia[1])
-    kt = airframe.motor.kt_n_s2_rad2 * u(pert.kt, n)
-    tau = airframe.motor.time_constant_s * u(pert.motor_time_constant, n)
-    kq = np.full(n, airframe.motor.kq_nm_s2_rad2)
-    pos = np.array([r.position_frd_m for r in airframe.rotors], dtype=float)
-    spin = np.array([1.0 if r.spin == "ccw" else -1.0 for r in airframe.rotors])
-    eta = np.array([r.thrust_efficiency for r in airframe.rotors], dtype=float)
-    ke = ke_from_kv(airframe.motor.kv_rpm_per_v)
-    res = airframe.motor.resistance_ohm
-    df = airframe.motor.friction_nm_s_rad
-    g = world.gravity_m_s2
-    w_hover = math.sqrt(mass * g / float(np.sum(eta * kt)))
-    jm = tau * (ke * ke / res + 2.0 * kq * w_hover + df)
-    d = airframe.drag
-    return MultirotorParams(
-        mass_kg=mass, inertia_kg_m2=inertia, rotor_pos_frd_m=pos, spin=spin,
-        thrust_efficiency=eta, kt_n_s2_rad2=kt, kq_nm_s2_rad2=kq, time_constant_s=tau,
-        rotor_inertia_kg_m2=jm, ke_v_s_rad=ke, resistance_ohm=res, friction_nm_s_rad=df,
-        duty_max=airframe.motor.duty_max, hover_speed_rad_s=w_hover,
-        drag_linear_n_s_m=np.array(d.linear_n_s_m, dtype=float),
-        drag_quadratic_n_s2_m2=np.array(d.quadratic_n_s2_m2, dtype=float),
-        drag_rotational_nm_s_rad=np.array(d.rotational_nm_s_rad, dtype=float),
-        gravity_m_s2=g)
-
-
-def max_thrust_to_weight(airframe: AirframeConfig, volts_per_cell: float = 3.7,
-                         gravity_m_s2: float = 9.80665) -> float:
-    """Nominal steady-state thrust at duty_max (BLDC model, terminal voltage
-    ``cells * volts_per_cell``) over weight: sum eta_i k_T w_max^2 / (m g)."""
-    p = draw_params(airframe, WorldConfig(gravity_m_s2=gravity_m_s2), None)
-    v = airframe.battery.cells * volts_per_cell
-    total = sum(float(p.thrust_efficiency[i] * p.kt_n_s2_rad2[i]) * p.steady_speed(i, p.duty_max, v) ** 2
-                for i in range(p.n_rotors))
-    return total / (p.mass_kg * gravity_m_s2)
-
-
-def nominal_hover_duty(airframe: AirframeConfig, volts_per_cell: float = 3.7,
-                       gravity_m_s2: float = 9.80665) -> float:
-    """Duty of the nominal equal-speed hover at terminal voltage ``cells * volts_per_cell``."""
-    p = draw_params(airframe, WorldConfig(gravity_m_s2=gravity_m_s2), None)
-    return p.steady_duty(0, p.hover_speed_rad_s, airframe.battery.cells * volts_per_cell)
-
-
-def quat_to_euler(qw: float, qx: float, qy: float, qz: float) -> tuple[float, float, float]:
-    """ZYX Euler angles (roll, pitch, yaw), rad, of q FRD->NED."""
-    roll = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
-    s = 2.0 * (qw * qy - qz * qx)
-    pitch = math.asin(1.0 if s > 1.0 else (-1.0 if s < -1.0 else s))
-    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-    return roll, pitch, yaw
-
-
-class MultirotorPlant(Plant):
-    """The simulated multirotor (see module doc).
+class MultirotorPlant(MultirotorFaults, Plant[ActuatorCommand, SensorFrame, PlantTruth]):
+    """The simulated multirotor (see module doc). Fault targets: motor, the sensors, ESC
+    telemetry, battery, battery_sensor.
 
     Args:
         airframe: the nominal airframe (``ftcstack.config.load_airframe``).
@@ -219,6 +91,8 @@ class MultirotorPlant(Plant):
             ``airframe.battery.initial_soc``).
         tick_s: the expected autopilot tick (sizes the GPS history; any tick works).
     """
+
+    fault_targets = frozenset(FaultTarget) - {FaultTarget.ACTUATOR}
 
     def __init__(self, airframe: AirframeConfig, world: WorldConfig | None = None, *,
                  initial_pos_ned_m=(0.0, 0.0, 0.0), initial_vel_ned_m_s=(0.0, 0.0, 0.0),
@@ -365,128 +239,6 @@ class MultirotorPlant(Plant):
 
     # ------------------------------------------------------------------ Plant interface
 
-    def set_actuator_fault(self, fault: ActuatorFault | None, index: int | None = None) -> None:
-        """Inject ``fault`` on ``fault.index`` (replacing any there); ``None`` + ``index``
-        clears that actuator's fault. A STUCK value of NaN freezes the duty commanded at the
-        last step; an INTERMITTENT phase_start_s of NaN starts the phase now."""
-        if fault is None:
-            if index is None:
-                raise ValueError("set_actuator_fault(None, index): index required")
-            self._check_index(index)
-            self._faults.pop(int(index), None)
-        else:
-            self._check_index(fault.index)
-            i = int(fault.index)
-            kind = ActuatorFaultKind(fault.kind)
-            v = float(fault.value)
-            period, dc, phase = float(fault.period_s), float(fault.duty_cycle), float(fault.phase_start_s)
-            if kind in (ActuatorFaultKind.EFFECTIVENESS, ActuatorFaultKind.PROP_DAMAGE) and not 0.0 <= v <= 1.0:
-                raise ValueError(f"{kind.value} fault value must be in [0, 1], got {v}")
-            if kind == ActuatorFaultKind.STUCK:
-                if math.isnan(v):
-                    last = self._last_cmd[i]
-                    v = last if last == last else 0.0
-                if not math.isfinite(v):
-                    raise ValueError(f"stuck fault value must be a finite duty, got {v}")
-            if kind == ActuatorFaultKind.INTERMITTENT:
-                if not (math.isfinite(period) and period > 0.0 and 0.0 < dc < 1.0):
-                    raise ValueError(f"intermittent fault: period_s > 0 and 0 < duty_cycle < 1, "
-                                     f"got {period}, {dc}")
-                if math.isnan(phase):
-                    phase = self._t_us * 1e-6
-            self._faults[i] = ActuatorFault(i, kind, v, period, dc, phase)
-        self._rebuild_rotor_tables()
-        self._eff_true = self._thrust_effectiveness()
-
-    def _thrust_effectiveness(self) -> np.ndarray:
-        """Injected truth per rotor: 1 healthy, e, p, 0 off, INTERMITTENT 0/1 by its phase at
-        the start of the present tick, NaN stuck."""
-        eff = np.ones(self.n_rotors)
-        for i, f in self._faults.items():
-            k = f.kind
-            if k in (ActuatorFaultKind.EFFECTIVENESS, ActuatorFaultKind.PROP_DAMAGE):
-                eff[i] = f.value
-            elif k == ActuatorFaultKind.OFF:
-                eff[i] = 0.0
-            elif k == ActuatorFaultKind.STUCK:
-                eff[i] = np.nan
-            elif k == ActuatorFaultKind.INTERMITTENT:
-                t_s = self._t_us * 1e-6
-                on = ((t_s - f.phase_start_s) % f.period_s) >= f.duty_cycle * f.period_s - 1e-9
-                eff[i] = 1.0 if on else 0.0
-        return eff
-
-    def apply_fault(self, spec: FaultSpec) -> None:
-        """Apply ``spec`` now (its timing is the caller's: ``SitlVehicle.inject``). Motor
-        instance 0 = every motor; a sensor fault replaces the sensor's previous one."""
-        t = spec.target
-        if t == FaultTarget.MOTOR:
-            for i in self._motor_indices(spec.instance):
-                self.set_actuator_fault(ActuatorFault(i, ActuatorFaultKind(spec.kind.value),
-                                                      float(spec.value), float(spec.period_s),
-                                                      float(spec.duty_cycle)))
-        elif t == FaultTarget.ESC_TELEMETRY:
-            self._esc_off = True
-        elif t == FaultTarget.BATTERY:
-            if spec.kind == FaultKind.WEAK_CELL:
-                self.battery.set_weak_cell(int(spec.instance), float(spec.value))
-            else:
-                self.battery.capacity_loss(float(spec.value))
-        else:
-            sf = SensorFault(spec.kind, self._t_us * 1e-6, float(spec.value),
-                             tuple(float(v) for v in spec.vector))
-            if t == FaultTarget.BATTERY_SENSOR:
-                self.power.set_fault(sf)
-                return
-            if t in (FaultTarget.GYRO, FaultTarget.ACCEL):
-                self.imu.set_fault(t.value, sf)
-            else:
-                getattr(self, t.value).set_fault(sf)
-
-    def clear_fault(self, target: FaultTarget | str, instance: int = 0) -> None:
-        """Clear the fault of ``target`` (motor ``instance``, 0 = every motor)."""
-        t = FaultTarget(target)
-        if t == FaultTarget.MOTOR:
-            for i in self._motor_indices(instance):
-                self.set_actuator_fault(None, i)
-        elif t == FaultTarget.ESC_TELEMETRY:
-            self._esc_off = False
-        elif t == FaultTarget.BATTERY:
-            cells = list(self.battery.weak_cells) if instance == 0 else [int(instance)]
-            for c in cells:
-                if c in self.battery.weak_cells:
-                    self.battery.set_weak_cell(c, None)
-            if instance in (0, 1):
-                self.battery.capacity_loss(None)
-        elif t == FaultTarget.BATTERY_SENSOR:
-            self.power.set_fault(None)
-        elif t in (FaultTarget.GYRO, FaultTarget.ACCEL):
-            self.imu.set_fault(t.value, None)
-        else:
-            getattr(self, t.value).set_fault(None)
-
-    def _motor_indices(self, instance: int) -> list[int]:
-        if not 0 <= int(instance) <= self.n_rotors:
-            raise ValueError(f"no motor {instance} (1..{self.n_rotors}, 0 = all)")
-        return list(range(self.n_rotors)) if int(instance) == 0 else [int(instance) - 1]
-
-    def sensor_fault_names(self) -> tuple[str, ...]:
-        """Names of the sensors with an active fault (injected truth), in FaultTarget order."""
-        active = {"gyro": self.imu.gyro_fault, "accel": self.imu.accel_fault,
-                  "gps": self.gps.fault, "baro": self.baro.fault, "mag": self.mag.fault}
-        names = tuple(k for k, f in active.items() if f is not None)
-        return (names + (("esc_telemetry",) if self._esc_off else ())
-                + (("battery",) if self.battery.has_fault else ())
-                + (("battery_sensor",) if self.power.fault is not None else ()))
-
-    def _check_index(self, index: int) -> None:
-        if not 0 <= int(index) < self.n_rotors:
-            raise ValueError(f"actuator index {index} out of range 0..{self.n_rotors - 1}")
-
-    @property
-    def faults(self) -> dict[int, ActuatorFault]:
-        """Active faults by actuator index (a copy)."""
-        return dict(self._faults)
 
     def nominal_effectiveness(self) -> np.ndarray:
         """(4 x n) B: [Mx; My; Mz; T] per unit rotor effort u_i = k_T,i w_i^2 (N), from the

@@ -1,4 +1,6 @@
-"""Reusable-launch-vehicle attitude plant (REFERENCE §000, Zhu et al. 2002, illustrative example).
+"""Reusable-launch-vehicle attitude plant (Zhu, Lawrence, Fisher, Shtessel, Hodel & Lu,
+"Direct Fault Tolerant RLV Attitude Control - A Singular Perturbation Approach", AIAA GNC
+2002, illustrative example).
 
 Rigid body with Euler angles gamma = [phi, theta, psi] (rad, 3-2-1) and body rates
 omega = [p, q, r] (rad/s)::
@@ -22,8 +24,9 @@ with noise. Faults (:meth:`set_actuator_fault`): ``"effectiveness"`` (moment x v
 neutral / the jets close, so its read-back decays to 0). Integration: fixed-step RK4 at
 ``dt_int_s``; the attitude is integrated as a unit quaternion (dq/dt = q (x) [0, omega] / 2, the
 same kinematics as d gamma/dt = R(gamma) omega without its theta = +-90 deg singularity, so a
-tumbling vehicle stays integrable) and reported as Euler angles. Imports of ftcstack: topics and
-config only.
+tumbling vehicle stays integrable) and reported as Euler angles. The quaternion and Euler helpers
+here are the world's own copies (the world shares no code with the stack beyond the contract;
+the stack's are ftcstack/frames.py). Imports of ftcstack: topics and config only.
 """
 
 from __future__ import annotations
@@ -33,7 +36,8 @@ import math
 import numpy as np
 
 from ftcstack.config import PlantTable, load_plant_table
-from ftcstack.topics import PlantCommand, PlantSample
+from ftcstack.topics import ActuatorKind, ActuatorSpec, PlantCommand, PlantSample
+from vehicles.base import ActuatorFault, Plant, paper_fault_kind
 
 EFFECTORS: tuple[str, ...] = ("elevon_L", "elevon_R", "rudder_L", "rudder_R",
                               "rcs_roll", "rcs_pitch", "rcs_yaw")
@@ -71,7 +75,7 @@ def inertia_from_table(table: PlantTable) -> np.ndarray:
                      [jxz, 0.0, table["J_zz_kg_m2"]]], dtype=float)
 
 
-class RLVAttitudePlant:
+class RLVAttitudePlant(Plant[PlantCommand, PlantSample, dict[str, float]]):
     """The true RLV attitude plant (the world). ``exact=False`` perturbs its own copy of J and
     B (seeded, ``pert_inertia_frac`` / ``pert_effect_frac``); the stack keeps the nominal table."""
 
@@ -97,6 +101,9 @@ class RLVAttitudePlant:
         self.B = b
         self.u_min = np.asarray(t["u_min"], dtype=float)
         self.u_max = np.asarray(t["u_max"], dtype=float)
+        self.actuators = tuple(
+            ActuatorSpec(n, ActuatorKind.THRUSTER if n.startswith("rcs") else ActuatorKind.SURFACE,
+                         float(lo), float(hi)) for n, lo, hi in zip(EFFECTORS, self.u_min, self.u_max))
         self.rate_max = np.asarray(t["rate_max_per_s"], dtype=float)
         self.tau_act = np.asarray(t["tau_act_s"], dtype=float)
         self.sigma_att = float(t["sigma_att_rad"])
@@ -116,6 +123,18 @@ class RLVAttitudePlant:
         self.locked = np.zeros(self.n_u, dtype=bool)
         self.lock_pos = np.zeros(self.n_u)
         self.off = np.zeros(self.n_u, dtype=bool)
+
+    def inject_actuator_fault(self, fault: ActuatorFault) -> None:
+        """The :class:`vehicles.base.Plant` interface: :meth:`set_actuator_fault`."""
+        self.set_actuator_fault(int(fault.index), *paper_fault_kind(fault))
+
+    def clear_actuator_fault(self, index: int | None = None) -> None:
+        """Repair effector ``index`` (None = all)."""
+        if index is None:
+            self.clear_faults()
+            return
+        i = int(index)
+        self.eff[i], self.locked[i], self.lock_pos[i], self.off[i] = 1.0, False, 0.0, False
 
     def set_actuator_fault(self, index: int, kind: str, value: float = math.nan) -> None:
         """``effectiveness`` (value in [0, 1]), ``lock`` (value = jammed position in the

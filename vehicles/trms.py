@@ -1,4 +1,5 @@
-"""Twin-rotor MIMO system (Feedback Instruments TRMS 33-220): the world of REFERENCE §002.
+"""Twin-rotor MIMO system (Feedback Instruments TRMS 33-220): the world of
+the adaptive robust fault-tolerant control thesis (ARFTC / AMMFTC / FTAC on the TRMS).
 
 The manufacturer's nonlinear model (configs/plants/trms.yaml, source ``feedback_manual``),
 equations numbered here (M1)-(M10):
@@ -26,7 +27,7 @@ Order and units (the :class:`ftcstack.topics.PlantSample` / ``PlantCommand`` con
   rotor tachogenerators in the model's momentum units (``tacho_noise``).
 - ``u_measured`` = [NaN, NaN]: the drive voltages actually applied are not measured.
 
-Actuator faults act on the applied voltage (REFERENCE §002 failure model): "effectiveness"
+Actuator faults act on the applied voltage (the thesis' failure model): "effectiveness"
 u = K v (K = value in [0, 1]), "lock" u = value (NaN: the voltage applied at injection),
 "off" u = 0. ``exact=False`` perturbs this plant's own copy of the physical parameters
 (``perturb_rel``, seeded) so the stack's nominal model is never exactly right.
@@ -39,7 +40,8 @@ import math
 import numpy as np
 
 from ftcstack.config import PlantTable
-from ftcstack.topics import PlantCommand, PlantSample
+from ftcstack.topics import ActuatorKind, ActuatorSpec, PlantCommand, PlantSample
+from vehicles.base import ActuatorFault, Plant, paper_fault_kind
 
 #: parameters the plant perturbs when ``exact=False``
 _PERTURBED = ("I1_kgm2", "I2_kgm2", "a1", "b1", "a2", "b2", "Mg_Nm", "B1psi_Nms", "B1phi_Nms",
@@ -51,12 +53,14 @@ def _sgn(w: float) -> float:
     return math.tanh(w / _SIGN_W_RADPS)
 
 
-class TrmsPlant:
+class TrmsPlant(Plant[PlantCommand, PlantSample, dict[str, float]]):
     """The TRMS world: state x = [psi, psi', phi, phi', tau1, tau2, x_R] (rad, rad/s, model
     units), RK4 at ``plant_dt_s``, faults on the two drive voltages."""
 
     n_u = 2
     n_y = 4
+    #: no ActuatorKind for a drive voltage: THRUSTER (reversible), bounds in V
+    _NAMES = ("main_rotor", "tail_rotor")
 
     def __init__(self, table: PlantTable, seed: int = 0, exact: bool = False) -> None:
         self.table = table
@@ -73,6 +77,9 @@ class TrmsPlant:
         self.q_rad = 2.0 * math.pi / float(table["encoder_counts_per_rev"])
         self.angle_noise_rad = float(table["angle_noise_rad"])
         self.tacho_noise = float(table["tacho_noise"])
+        u_max = p["u_max_V"]
+        self.actuators = tuple(ActuatorSpec(n, ActuatorKind.THRUSTER, -u_max, u_max)
+                               for n in self._NAMES)
         self.x = np.zeros(7)
         self.t_us = 0
         self.u_applied = np.zeros(2)
@@ -103,6 +110,13 @@ class TrmsPlant:
             self._faults.clear()
         else:
             self._faults.pop(index, None)
+
+    def inject_actuator_fault(self, fault: ActuatorFault) -> None:
+        """The :class:`vehicles.base.Plant` interface: :meth:`set_actuator_fault`."""
+        self.set_actuator_fault(int(fault.index), *paper_fault_kind(fault))
+
+    def clear_actuator_fault(self, index: int | None = None) -> None:
+        self.clear_faults(index)
 
     def _apply_faults(self, v: np.ndarray) -> np.ndarray:
         u = np.clip(v, -self.p["u_max_V"], self.p["u_max_V"])

@@ -1,4 +1,6 @@
-"""NPS UUV steering subsystem, the true plant of REFERENCE §004 (Nabil et al. 2013, eq. (26)-(33)).
+"""NPS UUV steering subsystem, the true plant of Nabil, Sobaih & Abou Zalam,
+"Active Fault Tolerant Control of Unmanned Underwater Vehicles" (Int. J. Automation and Power
+Engineering 2(3), 2013), eq. (26)-(33).
 
 State x = [v (sway, m/s), r (yaw rate, rad/s), psi (heading, rad)], continuous model
 
@@ -36,12 +38,13 @@ import math
 import numpy as np
 
 from ftcstack.config import PlantTable, load_plant_table
-from ftcstack.topics import PlantCommand, PlantSample
+from ftcstack.topics import ActuatorKind, ActuatorSpec, PlantCommand, PlantSample
+from vehicles.base import ActuatorFault, Plant, paper_fault_kind
 
 FAULT_KINDS = ("effectiveness", "lock", "off")
 
 
-class UUVSteeringPlant:
+class UUVSteeringPlant(Plant[PlantCommand, PlantSample, dict[str, float]]):
     """The NPS UUV steering plant (3 states, 2 rudders, 2 sensors); see the module docstring."""
 
     n_u = 2
@@ -62,6 +65,9 @@ class UUVSteeringPlant:
         self.ts_s = float(t["ts_s"])
         self.substep_s = float(t["substep_s"])
         self.limit_rad = np.array(t["rudder_limit_rad"], dtype=float)
+        self.actuators = tuple(ActuatorSpec(n, ActuatorKind.SURFACE, -float(lim), float(lim))
+                               for n, lim in zip(("bow_rudder", "stern_rudder"),
+                                                 np.broadcast_to(self.limit_rad, (2,))))
         self.rate_rad_s = np.array(t["rudder_rate_limit_rad_s"], dtype=float)
         self.sigma_y = np.array([t["sigma_r_meas_rad_s"], t["sigma_psi_meas_rad"]], dtype=float)
         self.sigma_w = np.array(t["sigma_w"], dtype=float)
@@ -86,6 +92,16 @@ class UUVSteeringPlant:
         else:
             pos = self.delta[i] if math.isnan(value) else float(value)
             self.lock_rad[i] = float(np.clip(pos, -self.limit_rad[i], self.limit_rad[i]))
+
+    def inject_actuator_fault(self, fault: ActuatorFault) -> None:
+        """The :class:`vehicles.base.Plant` interface: :meth:`set_actuator_fault`."""
+        self.set_actuator_fault(int(fault.index), *paper_fault_kind(fault))
+
+    def clear_actuator_fault(self, index: int | None = None) -> None:
+        """Repair rudder ``index`` (None = both; the sensor faults stay)."""
+        for i in (range(2) if index is None else [int(index)]):
+            self.eff_a[i] = 1.0
+            self.lock_rad[i] = np.nan
 
     def set_sensor_fault(self, index: int, kind: str, value: float = 0.0) -> None:
         """Sensor ``index`` (0 r, 1 psi): "effectiveness" (reading x value), "off" (reads 0)."""

@@ -103,7 +103,7 @@ def _print_running(instance: int, name: str, clock, parsed: list, extra: str = "
 
 def cmd_launch(args: argparse.Namespace) -> int:
     from ftcstack.harness.plant_sitl import plant_vehicle_names
-    if args.airframe in plant_vehicle_names():        # one of the papers' own plants (issue 7)
+    if args.airframe in plant_vehicle_names():        # one of the papers' own plants
         return _launch_plant(args)
     airframe = load_airframe(args.airframe)
     from ftcstack.clock import RealTimeClock
@@ -191,13 +191,8 @@ def _launch_plant(args: argparse.Namespace) -> int:
     stop = _stop_flag()
     log_path = Path(args.log or f"logs/launch_{args.airframe}_i{args.instance}.npz")
     _print_running(args.instance, args.airframe, clock, parsed)
-    max_ticks = int((args.duration or 1e9) * sim.tick_hz)
     try:
-        while sim.ticks < max_ticks and not stop["flag"]:
-            sim.tick()
-            if clock is not None:
-                clock.now_us = sim.now_us
-                clock.pace()
+        sim.run(lambda s: stop["flag"], args.duration or 1e9, clock=clock)
     finally:
         sim.endpoint.close()
         sim.log.save(log_path)

@@ -1,8 +1,12 @@
-"""SITL wiring of the papers' own plants (issue 7): a plant from vehicles/ and its stack from
-ftcstack.papers.stacks, stepped in lockstep like :class:`ftcstack.harness.sitl.SitlVehicle` (the stack's command
-from sample k applies during k..k+1), logged, and spoken to over MAVLink by
+"""SITL wiring of the papers' own plants: a plant from vehicles/ and its stack from
+ftcstack.papers.stacks, a configuration of :class:`ftcstack.harness.sitl.SitlVehicle` (the same
+lockstep / real-time loop: the stack's command from sample k applies during k..k+1; the same
+log, fault schedule and reboot), spoken to over MAVLink by
 :class:`ftcstack.mavlink.plant_endpoint.PlantMavlinkEndpoint`, so ``ftcstack launch --airframe
 uuv_npsteering`` is a vehicle that MAVProxy, MAVSDK and pymavlink connect to like a PX4 SITL one.
+MAV_CMD_INJECT_FAILURE unit 101 (motor) = one of the plant's actuators (instance 1..n, 0 = all;
+OFF, STUCK, WRONG = effectiveness param4 in [0, 1); table ACTUATOR_FAILURES in
+ftcstack/harness/failure_injection.py).
 
 Each plant is described by a :class:`PlantVehicleSpec` in :data:`PLANT_VEHICLES`: the plant and
 stack classes, the MAVLink vehicle type, the actuator names, how its state maps onto ATTITUDE
@@ -11,6 +15,7 @@ stack classes, the MAVLink vehicle type, the actuator names, how its state maps 
 
 from __future__ import annotations
 
+import copy
 import importlib
 import importlib.util
 import math
@@ -20,9 +25,12 @@ from typing import Any, Callable
 import numpy as np
 
 from ftcstack.config import load_plant_table
+from ftcstack.harness.failure_injection import ACTUATOR_FAILURES
 from ftcstack.harness.flightlog import FlightLog
+from ftcstack.harness.sitl import SitlVehicle
 from ftcstack.params import ParamStore
-from ftcstack.topics import PlantCommand
+from ftcstack.topics import PlantCommand, PlantSample
+from vehicles.faults import FaultSpec
 
 
 def _load(target: str) -> Any:
@@ -65,78 +73,32 @@ def plant_vehicle_names() -> list[str]:
     return out
 
 
-class PlantSitlVehicle:
-    """One of the papers' plants with its stack, one sample per :meth:`tick` (the stack's rate).
-    ``armed`` False: the stack is not stepped and the command is the plant's trim (zeros);
-    arming resets nothing of the plant (like a running rig switched to closed loop)."""
+class PlantAutopilot:
+    """The autopilot of one of the papers' plants: the paper's stack behind an arming switch,
+    one step per sample (the stack's rate). ``armed`` False: the stack is not stepped and the
+    command is the plant's trim (zeros); arming resets nothing of the plant (like a running rig
+    switched to closed loop). ``events`` (drained by the endpoint as STATUSTEXT)."""
 
-    def __init__(self, spec: PlantVehicleSpec, seed: int = 0, exact_plant: bool = False,
-                 params: ParamStore | None = None, log_rate_hz: float = 20.0) -> None:
+    def __init__(self, spec: PlantVehicleSpec, table: Any, params: ParamStore) -> None:
         self.spec = spec
-        self.table = load_plant_table(spec.name)
-        self.plant = _load(spec.plant)(self.table, seed=seed, exact=exact_plant)
-        self.stack = _load(spec.stack).from_table(self.table, ftc=True, **spec.stack_opts)
-        self.params = params if params is not None else ParamStore()
+        self.params = params
+        self.stack = _load(spec.stack).from_table(table, ftc=True, **spec.stack_opts)
         self.tick_hz = float(self.stack.tick_hz)
         self.tick_us = int(round(1e6 / self.tick_hz))
-        self.now_us = 0
-        self.ticks = 0
-        self.armed = False
         self.n_actuators = len(spec.actuators)
+        self.armed = False
         self.command = PlantCommand(0, np.zeros(self.n_actuators))
-        self.sample = None
+        self.sample: PlantSample | None = None
         self.status: dict = {}
         self.events: list[str] = []
-        self.endpoint = None
-        truth_keys = sorted(self.plant.truth())
-        self._truth_keys = truth_keys
-        self._status_keys: list[str] | None = None
-        cols = [("t_s", "s", "simulated time since boot"), ("armed", "bool", "closed loop on")]
-        cols += [(f"truth.{k}", "", "plant truth") for k in truth_keys]
-        cols += [(f"u.{a}", "", f"command to {a}") for a in spec.actuators]
-        status = self.stack.status()
-        if not status:                 # a stack that reports only once it has run: ask a copy
-            import copy
-            plant, stack = copy.deepcopy(self.plant), copy.deepcopy(self.stack)
-            stack.step(self.tick_us, plant.step(self.command, self.tick_us))
-            status = stack.status()
-        self._status_keys = sorted(k for k, v in status.items()
-                                   if isinstance(v, (int, float, bool, np.floating)))
-        cols += [(f"stack.{k}", "", "stack status") for k in self._status_keys]
-        self.log = FlightLog(cols, meta={"plant": spec.name, "seed": seed, "tick_hz": self.tick_hz})
-        self.log_divider = max(1, int(round(self.tick_hz / log_rate_hz)))
 
-    @property
-    def t_s(self) -> float:
-        return self.now_us * 1e-6
-
-    def tick(self) -> None:
-        self.now_us += self.tick_us
-        self.sample = self.plant.step(self.command, self.now_us)
+    def step(self, now_us: int, sample: PlantSample) -> None:
+        self.sample = sample
         if self.armed:
-            self.command = self.stack.step(self.now_us, self.sample)
+            self.command = self.stack.step(now_us, sample)
         else:
-            self.command = PlantCommand(self.now_us, np.zeros(self.n_actuators))
+            self.command = PlantCommand(now_us, np.zeros(self.n_actuators))
         self.status = self.stack.status()
-        if self.endpoint is not None:
-            self.endpoint.step(self.now_us)
-        if self.ticks % self.log_divider == 0:
-            self._log_row()
-        self.ticks += 1
-
-    def _log_row(self) -> None:
-        tr = self.plant.truth()
-        row = [self.t_s, float(self.armed)] + [float(tr.get(k, math.nan)) for k in self._truth_keys]
-        row += [float(v) for v in self.command.u]
-        row += [float(self.status.get(k, math.nan)) for k in self._status_keys]
-        r = self.log.new_row()
-        r[:] = row
-
-    # ------------------------------------------------------------------ MAVLink hooks
-    def attach_mavlink(self, links: list, sysid: int = 1, params_path=None):  # noqa: ANN001
-        from ftcstack.mavlink.plant_endpoint import PlantMavlinkEndpoint
-        self.endpoint = PlantMavlinkEndpoint(self, links, sysid=sysid, params_path=params_path)
-        return self.endpoint
 
     def drain_events(self) -> list[str]:
         out, self.events = self.events, []
@@ -148,38 +110,112 @@ class PlantSitlVehicle:
     def set_reference(self, roll: float, pitch: float, yaw: float) -> str:
         return self.spec.reference(self.stack, roll, pitch, yaw)
 
-    def inject_failure(self, unit: int, failure_type: int, instance: int, value: float
-                       ) -> tuple[int, str]:
-        """MAV_CMD_INJECT_FAILURE on an actuator: unit 101 (motor = actuator), instance 1..n
-        (0 = all), type 0 OK (clear), 1 OFF, 2 STUCK (locked where it is), 4 WRONG
-        (effectiveness = param4 in [0, 1)). Returns (MAV_RESULT, text)."""
-        from pymavlink.dialects.v20 import common as M
-        if int(unit) != 101:
-            return M.MAV_RESULT_UNSUPPORTED, f"Failure unit {unit} not supported on {self.spec.name}"
-        n = self.n_actuators
-        if not 0 <= int(instance) <= n:
-            return M.MAV_RESULT_DENIED, f"Failure injection: no actuator {instance} (1..{n}, 0 = all)"
-        which = range(n) if int(instance) == 0 else [int(instance) - 1]
+
+class PlantSitlVehicle(SitlVehicle):
+    """One of the papers' plants with its stack: a configuration of
+    :class:`~ftcstack.harness.sitl.SitlVehicle` (its loop, clock, log, fault schedule,
+    MAV_CMD_INJECT_FAILURE through :data:`ACTUATOR_FAILURES`, reboot) with the plant from
+    vehicles/, a :class:`PlantAutopilot`, its own log row and
+    :class:`~ftcstack.mavlink.plant_endpoint.PlantMavlinkEndpoint`. ``armed``, ``status``,
+    ``events``, ``attitude()``, ``set_reference()`` are the autopilot's (what the endpoint
+    uses); ``stack`` is the paper's stack."""
+
+    failure_table = ACTUATOR_FAILURES
+
+    def __init__(self, spec: PlantVehicleSpec, seed: int = 0, exact_plant: bool = False,
+                 params: ParamStore | None = None, log_rate_hz: float = 20.0) -> None:
+        self.spec = spec
+        self.airframe = None
+        self.keep_samples = False
+        self.failure_where = f" on {spec.name}"
+        self.table = load_plant_table(spec.name)
+        plant = _load(spec.plant)(self.table, seed=seed, exact=exact_plant)
+        autopilot = PlantAutopilot(spec, self.table, params if params is not None else ParamStore())
+        self._truth_keys = sorted(plant.truth())
+        self._status_keys = self._numeric_status_keys(plant, autopilot)
+        cols = [("t_s", "s", "simulated time since boot"), ("armed", "bool", "closed loop on")]
+        cols += [(f"truth.{k}", "", "plant truth") for k in self._truth_keys]
+        cols += [(f"u.{a}", "", f"command to {a}") for a in spec.actuators]
+        cols += [(f"stack.{k}", "", "stack status") for k in self._status_keys]
+        log = FlightLog(cols, meta={"plant": spec.name, "seed": seed, "tick_hz": autopilot.tick_hz})
+        self._assemble(plant, autopilot, log, log_rate_hz)
+
+    @staticmethod
+    def _numeric_status_keys(plant: Any, autopilot: PlantAutopilot) -> list[str]:
+        """The stack's numeric status entries (the log's stack.* columns). A stack that reports
+        only once it has run is asked on a copy stepped once."""
+        status = autopilot.stack.status()
+        if not status:
+            p, stack = copy.deepcopy(plant), copy.deepcopy(autopilot.stack)
+            stack.step(autopilot.tick_us, p.step(autopilot.command, autopilot.tick_us))
+            status = stack.status()
+        return sorted(k for k, v in status.items() if isinstance(v, (int, float, bool, np.floating)))
+
+    def _new_autopilot(self) -> PlantAutopilot:
+        return PlantAutopilot(self.spec, self.table, self.params)
+
+    def _new_endpoint(self, links: list, sysid: int, params_path):  # noqa: ANN001, ANN202
+        from ftcstack.mavlink.plant_endpoint import PlantMavlinkEndpoint
+        return PlantMavlinkEndpoint(self, links, sysid=sysid, params_path=params_path)
+
+    def _rebind_endpoint(self) -> None:
+        """The plant endpoint talks to the vehicle itself (its properties follow the new
+        autopilot)."""
+
+    def _log_row(self) -> None:
+        ap = self.autopilot
+        tr = self.plant.truth()
+        row = [self.t_s, float(ap.armed)] + [float(tr.get(k, math.nan)) for k in self._truth_keys]
+        row += [float(v) for v in ap.command.u]
+        row += [float(ap.status.get(k, math.nan)) for k in self._status_keys]
+        r = self.log.new_row()
+        r[:] = row
+
+    def fault_text(self, spec: FaultSpec) -> str:
+        """"bow_rudder effectiveness 0.50": the actuator by name."""
+        which = (range(len(self.spec.actuators)) if spec.instance == 0 else [spec.instance - 1])
         names = ", ".join(self.spec.actuators[i] for i in which)
-        ftype = int(failure_type)
-        if ftype == 0:
-            self.plant.clear_faults()
-            return M.MAV_RESULT_ACCEPTED, "Failure cleared: all actuators"
-        if ftype == 1:
-            kind, val = "off", math.nan
-        elif ftype == 2:
-            kind, val = "lock", math.nan
-        elif ftype == 4:
-            if not (math.isfinite(value) and 0.0 <= value < 1.0):
-                return M.MAV_RESULT_DENIED, "Failure injection: WRONG needs param4 effectiveness in [0, 1)"
-            kind, val = "effectiveness", float(value)
-        else:
-            return M.MAV_RESULT_UNSUPPORTED, f"Failure type {ftype} not supported on actuators here"
-        for i in which:
-            self.plant.set_actuator_fault(i, kind, val)
-        text = f"Failure injected: {names} {kind}" + (f" {val:.2f}" if kind == "effectiveness" else "")
-        self.log.event(self.t_s, text)          # the ACK's STATUSTEXT says it to the ground
-        return M.MAV_RESULT_ACCEPTED, text
+        kind = spec.kind.value
+        return f"{names} {kind}" + (f" {spec.value:.2f}" if kind == "effectiveness" else "")
+
+    # ------------------------------------------------------------------ the endpoint's view
+    @property
+    def stack(self) -> Any:
+        return self.autopilot.stack
+
+    @property
+    def armed(self) -> bool:
+        return self.autopilot.armed
+
+    @armed.setter
+    def armed(self, value: bool) -> None:
+        self.autopilot.armed = bool(value)
+
+    @property
+    def status(self) -> dict:
+        return self.autopilot.status
+
+    @property
+    def events(self) -> list[str]:
+        return self.autopilot.events
+
+    @property
+    def sample(self) -> PlantSample | None:
+        return self.autopilot.sample
+
+    @property
+    def command(self) -> PlantCommand:
+        return self.autopilot.command
+
+    @property
+    def n_actuators(self) -> int:
+        return self.autopilot.n_actuators
+
+    def attitude(self) -> tuple[float, float, float]:
+        return self.autopilot.attitude()
+
+    def set_reference(self, roll: float, pitch: float, yaw: float) -> str:
+        return self.autopilot.set_reference(roll, pitch, yaw)
 
 
 # ---------------------------------------------------------------------- the papers' plants

@@ -1,11 +1,13 @@
-"""SITL wiring: the only module (with the CLI) that holds both the world (``vehicles``) and the
-stack. It steps the plant and the autopilot in lockstep, logs truth beside the estimate, and
-paces the loop in real time when asked.
+"""SITL wiring: the only modules (with plant_sitl.py and the CLI) that hold both the world
+(``vehicles``) and the stack. :class:`SitlVehicle` steps a plant and its stack in lockstep,
+logs truth beside the estimate, applies the fault schedule and paces the loop in real time
+when asked; the multirotor is built here, the papers' plants in ftcstack/harness/plant_sitl.py.
 
-Order of one tick at time ``t`` (tick = 1 / IMU rate)::
+Order of one tick at time ``t`` (tick = the stack's period; the multirotor: 1 / IMU rate)::
 
-    frame   = plant.step(command_prev, t)     # world integrates (t - tick, t]
-    command = autopilot.step(t, frame)        # stack reacts; applied during the next tick
+    faults.update(t - tick)                   # scheduled faults start / clear
+    obs     = plant.step(command_prev, t)     # world integrates (t - tick, t]
+    autopilot.step(t, obs)                    # stack reacts; its command applies next tick
 
 so the stack has the one-tick transport delay of a real loop.
 """
@@ -14,29 +16,28 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
 
+from ftcstack import frames
 from ftcstack.autopilot import MultirotorAutopilot
 from ftcstack.clock import LockstepClock
 from ftcstack.commander import MissionItem
 from ftcstack.config import AirframeConfig
+from ftcstack.harness.failure_injection import (MULTIROTOR_FAILURES, FailureRefused, FailureTable,
+                                                FaultSchedule, failure_spec)
 from ftcstack.harness.flightlog import FlightLog
 from ftcstack.params import ParamStore
 from ftcstack.topics import LandedState, NavState
-from vehicles.base import WindConfig, WorldConfig  # noqa: F401 - WindConfig for ftcstack.harness.scenario
-from vehicles.faults import ALLOWED_KINDS, FaultSpec, FaultTarget  # noqa: F401 - ALLOWED_KINDS too
+from vehicles.base import Plant, PlantTruth, WindConfig, WorldConfig  # noqa: F401 - WindConfig for scenario
+from vehicles.faults import ALLOWED_KINDS, INDEXED_TARGETS, FaultSpec, FaultTarget  # noqa: F401 - ALLOWED_KINDS too
 from vehicles.multirotor import MultirotorPlant
 
 
-def _euler_from_q(q: np.ndarray) -> tuple[float, float, float]:
-    w, x, y, z = q
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return roll, pitch, yaw
+#: ZYX Euler angles of a quaternion (the log's attitude setpoint columns)
+_euler_from_q = frames.to_euler
 
 
 #: the sensors of the fault columns (FaultReport.isolated_sensors names, FaultTarget values)
@@ -148,24 +149,50 @@ class FlightResult:
 
 
 class SitlVehicle:
-    """One simulated vehicle: plant + autopilot + log. ``tick()`` advances one loop period."""
+    """One simulated vehicle: plant + stack + log, advanced one stack period per :meth:`tick`.
+
+    Generic over the stack: this constructor builds the multirotor (a
+    :class:`~vehicles.multirotor.MultirotorPlant` flown by a
+    :class:`~ftcstack.autopilot.MultirotorAutopilot`); the papers' plants are a configuration of
+    it (:class:`ftcstack.harness.plant_sitl.PlantSitlVehicle`: their plant, their stack behind a
+    small arming autopilot, their log row and MAVLink endpoint). Both share this loop (lockstep
+    or paced by a clock), the log, the fault schedule (:meth:`inject`), MAV_CMD_INJECT_FAILURE
+    (:meth:`inject_failure`, table :attr:`failure_table`), the MAVLink attach and the reboot.
+
+    ``autopilot`` is the stack the loop drives: it has ``tick_us``, ``tick_hz``, ``params``,
+    ``command`` (applied during the next tick), ``step(now_us, observation)`` and
+    ``drain_events()``; ``close()`` (its parameter listeners removed) and ``attach_fleet``
+    when it has them."""
+
+    #: how MAV_CMD_INJECT_FAILURE maps onto fault specs on this vehicle; the end of its
+    #: unsupported-unit text
+    failure_table: FailureTable = MULTIROTOR_FAILURES
+    failure_where: str = ""
 
     def __init__(self, airframe: AirframeConfig, world: WorldConfig | None = None,
                  params: ParamStore | None = None, log_rate_hz: float = 50.0,
                  keep_samples: bool = False) -> None:
         self.airframe = airframe
         self.world = world or WorldConfig()
-        self.plant = MultirotorPlant(airframe, self.world)
-        self.autopilot = MultirotorAutopilot(airframe, params, keep_samples=keep_samples)
-        self.tick_us = self.autopilot.tick_us
-        n = self.autopilot.n_actuators
-        self.log = FlightLog(log_columns(n), meta={
+        self.keep_samples = keep_samples
+        autopilot = MultirotorAutopilot(airframe, params, keep_samples=keep_samples)
+        log = FlightLog(log_columns(autopilot.n_actuators), meta={
             "airframe": airframe.name, "seed": self.world.seed,
-            "exact_plant": self.world.exact_plant, "tick_hz": self.autopilot.tick_hz,
+            "exact_plant": self.world.exact_plant, "tick_hz": autopilot.tick_hz,
             "physics_rate_hz": self.world.physics_rate_hz, "log_rate_hz": log_rate_hz,
             "home": [self.world.home_lat_deg, self.world.home_lon_deg, self.world.home_alt_amsl_m],
         })
-        self.log_divider = max(1, int(round(self.autopilot.tick_hz / log_rate_hz)))
+        self._assemble(MultirotorPlant(airframe, self.world), autopilot, log, log_rate_hz)
+
+    def _assemble(self, plant: Plant, autopilot, log: FlightLog,  # noqa: ANN001 - a stack
+                  log_rate_hz: float) -> None:
+        """The state every configuration shares (call once from the constructor)."""
+        self.plant = plant
+        self.autopilot = autopilot
+        self.params = autopilot.params
+        self.tick_us = autopilot.tick_us
+        self.log = log
+        self.log_divider = max(1, int(round(autopilot.tick_hz / log_rate_hz)))
         self.now_us = 0
         self.ticks = 0
         self.plant_ns: list[int] = []
@@ -173,12 +200,8 @@ class SitlVehicle:
         self.endpoint_ns: list[int] = []
         #: the MAVLink endpoint, when the vehicle speaks MAVLink (see attach_mavlink)
         self.endpoint = None
-        self.params = self.autopilot.params
-        self.keep_samples = keep_samples
-        #: fault schedule (see inject): pending specs by start time; active ones by unit
-        #: ((target, instance) -> (spec, clear time s))
-        self._faults_pending: list[FaultSpec] = []
-        self._faults_active: dict[tuple[FaultTarget, int], tuple[FaultSpec, float]] = {}
+        #: the fault schedule (see inject)
+        self.faults = FaultSchedule(plant, self.log.event)
         #: the fleet (attach_fleet): the stack's member, the plant home in the fleet frame, the
         #: streamed fleet log
         self.fleet_member = None
@@ -186,13 +209,21 @@ class SitlVehicle:
         self._fleet_log = None
         self._fleet_div = 0
 
+    def _new_autopilot(self):  # noqa: ANN202 - the configuration's stack
+        """A fresh stack on the same params (the reboot)."""
+        return MultirotorAutopilot(self.airframe, self.params, keep_samples=self.keep_samples)
+
     @property
     def t_s(self) -> float:
         return self.now_us * 1e-6
 
+    @property
+    def tick_hz(self) -> float:
+        return self.autopilot.tick_hz
+
     def tick(self) -> None:
-        if self._faults_pending or self._faults_active:
-            self._update_faults()
+        if self.faults.busy:
+            self.faults.update(self.t_s)
         self.now_us += self.tick_us
         t0 = time.perf_counter_ns()
         frame = self.plant.step(self.autopilot.command, self.now_us)
@@ -221,7 +252,6 @@ class SitlVehicle:
         if self._fleet_log is not None and self.ticks % self._fleet_div == 0:
             self._fleet_row()
         self.ticks += 1
-
     def _log_row(self) -> None:
         ap = self.autopilot
         tr = self.plant.truth()
@@ -305,8 +335,11 @@ class SitlVehicle:
                      log_path=None, log_rate_hz: float = 10.0):  # noqa: ANN001
         """Join a fleet on ``bus`` (a FleetLink or a LocalFleetHub port, sysid = the bus's):
         the stack gets a :class:`~ftcstack.fleet.member.FleetMember` (FLEET mode, state
-        publication); ``log_path`` streams the fleet log (CSV, docs/FLEET.md) with the plant's
-        truth in the fleet frame beside what the member publishes."""
+        publication; kept across a reboot); ``log_path`` streams the fleet log (CSV,
+        docs/FLEET.md) with the plant's truth in the fleet frame beside what the member
+        publishes. Multirotors only (a stack with ``attach_fleet``)."""
+        if not hasattr(self.autopilot, "attach_fleet"):
+            raise ValueError(f"{type(self.autopilot).__name__} cannot join a fleet")
         from ftcstack.estimation.geo import MapProjection
         from ftcstack.fleet.member import DEFAULT_FLEET_ORIGIN, FleetMember, airframe_span_m
         origin = tuple(origin) if origin is not None else DEFAULT_FLEET_ORIGIN
@@ -357,19 +390,37 @@ class SitlVehicle:
             self.fleet_member.close()
 
     # ------------------------------------------------------------------ MAVLink, SITL hooks
-    def attach_mavlink(self, links: list, sysid: int = 1, params_path=None):
+    def attach_mavlink(self, links: list, sysid: int = 1, params_path=None):  # noqa: ANN001
         """Give the vehicle a MAVLink endpoint on ``links`` (ftcstack.mavlink.links)."""
-        from ftcstack.mavlink.endpoint import MavlinkEndpoint
-        self.endpoint = MavlinkEndpoint(self, links, sysid=sysid, params_path=params_path)
+        self.endpoint = self._new_endpoint(links, sysid, params_path)
         return self.endpoint
 
+    def _new_endpoint(self, links: list, sysid: int, params_path):  # noqa: ANN001, ANN202
+        from ftcstack.mavlink.endpoint import MavlinkEndpoint
+        return MavlinkEndpoint(self, links, sysid=sysid, params_path=params_path)
+
+    def drain_events(self) -> list[str]:
+        """The stack's events since the last call (the endpoint sends them as STATUSTEXT)."""
+        return self.autopilot.drain_events()
+
     def reboot_stack(self) -> None:
-        """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: a fresh autopilot (same params); the world goes on."""
-        self.autopilot = MultirotorAutopilot(self.airframe, self.params, keep_samples=self.keep_samples)
+        """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: the old stack is closed (``close()``, when it has
+        one, removes its parameter listeners from the store), a fresh one is built on the same
+        params and the fleet member, if any, re-attached to it (it publishes again and FLEET is
+        available); the world goes on."""
+        close = getattr(self.autopilot, "close", None)
+        if callable(close):
+            close()
+        self.autopilot = self._new_autopilot()
+        if self.fleet_member is not None:
+            self.autopilot.attach_fleet(self.fleet_member)
         if self.endpoint is not None:
-            self.endpoint.ap = self.autopilot
+            self._rebind_endpoint()
             self.endpoint.reboot_requested = False
             self.endpoint.statustext("Rebooted")
+
+    def _rebind_endpoint(self) -> None:
+        self.endpoint.ap = self.autopilot           # what the multirotor endpoint commands
 
     # ------------------------------------------------------------------ fault injection
     def inject(self, spec: FaultSpec) -> None:
@@ -380,82 +431,49 @@ class SitlVehicle:
         event ("fault injected: motor 1 off"), never a message to the stack."""
         if not isinstance(spec, FaultSpec):
             raise TypeError(f"inject() takes a FaultSpec, got {type(spec).__name__}")
-        n = self.plant.n_rotors
-        if spec.target == FaultTarget.MOTOR and spec.instance > n:
-            raise ValueError(f"motor {spec.instance}: no such motor (1..{n}, 0 = all)")
-        if spec.target == FaultTarget.ESC_TELEMETRY and self.plant.esc is None:
+        targets = self.plant.fault_targets
+        if spec.target not in targets:
+            raise ValueError(f"{spec.target.value}: not a fault target of this vehicle "
+                             f"(one of: {', '.join(sorted(t.value for t in targets))})")
+        n = len(self.plant.actuators)
+        if spec.target in INDEXED_TARGETS and spec.instance > n:
+            what = spec.target.value
+            raise ValueError(f"{what} {spec.instance}: no such {what} (1..{n}, 0 = all)")
+        if spec.target == FaultTarget.ESC_TELEMETRY and getattr(self.plant, "esc", None) is None:
             raise ValueError("esc_telemetry: this airframe has no ESC telemetry")
-        if spec.start_s <= self.t_s + 1e-9:
-            self._apply_fault(spec)
-        else:
-            k = len(self._faults_pending)
-            while k > 0 and self._faults_pending[k - 1].start_s > spec.start_s:
-                k -= 1
-            self._faults_pending.insert(k, spec)
+        self.faults.add(spec, self.t_s)
 
     def clear_faults(self, target: FaultTarget | str | None = None,
                      instance: int | None = None) -> None:
         """Clear active and pending faults of ``target`` (None = every target), ``instance``
-        (None = every instance; motor 0 = every motor)."""
-        tgt = None if target is None else FaultTarget(target)
-        inst = None if instance in (None, 0) else int(instance)
-
-        def match(t: FaultTarget, i: int) -> bool:
-            return (tgt is None or t == tgt) and (inst is None or i == inst or i == 0)
-
-        self._faults_pending = [s for s in self._faults_pending if not match(s.target, s.instance)]
-        for key in [k for k in self._faults_active if match(*k)]:
-            self._clear_key(key)
+        (None = every instance; motor/actuator 0 = all of them)."""
+        self.faults.clear(target, instance, self.t_s)
 
     def active_faults(self) -> list[FaultSpec]:
         """The faults acting on the plant now (a motor-0 spec once), in order of application."""
-        seen: list[FaultSpec] = []
-        for spec, _ in self._faults_active.values():
-            if not any(spec is s for s in seen):
-                seen.append(spec)
-        return seen
+        return self.faults.active_specs()
 
     def pending_faults(self) -> list[FaultSpec]:
         """Faults scheduled for later, by start time."""
-        return list(self._faults_pending)
+        return list(self.faults.pending)
 
-    def _fault_keys(self, spec: FaultSpec) -> list[tuple[FaultTarget, int]]:
-        if spec.target == FaultTarget.MOTOR and spec.instance == 0:
-            return [(FaultTarget.MOTOR, i + 1) for i in range(self.plant.n_rotors)]
-        return [(spec.target, spec.instance)]
-
-    def _apply_fault(self, spec: FaultSpec) -> None:
-        t = self.t_s
-        self.plant.apply_fault(spec)
-        for key in self._fault_keys(spec):
-            self._faults_active[key] = (spec, t + spec.duration_s)
-        self.log.event(t, f"fault injected: {spec.describe()}")
-
-    def _clear_key(self, key: tuple[FaultTarget, int]) -> None:
-        spec, _ = self._faults_active.pop(key)
-        self.plant.clear_fault(key[0], key[1])
-        desc = replace(spec, instance=key[1]).describe() if key[0] == FaultTarget.MOTOR else spec.describe()
-        self.log.event(self.t_s, f"fault cleared: {desc}")
-
-    def _update_faults(self) -> None:
-        """Start the pending faults that are due and clear the expired ones (tick start)."""
-        t = self.t_s + 1e-9
-        for key in [k for k, (_, t_clear) in self._faults_active.items() if t >= t_clear]:
-            self._clear_key(key)
-        while self._faults_pending and self._faults_pending[0].start_s <= t:
-            self._apply_fault(self._faults_pending.pop(0))
+    def fault_text(self, spec: FaultSpec) -> str:
+        """What MAV_CMD_INJECT_FAILURE's STATUSTEXT says was injected."""
+        return spec.describe()
 
     def inject_failure(self, unit: int, failure_type: int, instance: int, value: float,
                        extra: tuple[float, float, float] = (math.nan, math.nan, math.nan)
                        ) -> tuple[int, str]:
-        """MAV_CMD_INJECT_FAILURE -> :meth:`inject` (mapping: vehicles.faults.spec_from_mavlink,
-        docs/MAVLINK.md). ``value`` = param4, ``extra`` = param5..7. Returns (MAV_RESULT, text);
-        the text (sent as STATUSTEXT with the ACK) says what was injected."""
+        """MAV_CMD_INJECT_FAILURE -> :meth:`inject` (mapping: :attr:`failure_table`,
+        ftcstack/harness/failure_injection.py, docs/MAVLINK.md). ``value`` = param4, ``extra``
+        = param5..7. Returns (MAV_RESULT, text); the text (sent as STATUSTEXT with the ACK)
+        says what was injected or cleared."""
         from pymavlink.dialects.v20 import common as M
-        from vehicles.faults import FAILURE_UNIT_TARGETS, FailureRefused, spec_from_mavlink
+        table = self.failure_table
         try:
-            spec = spec_from_mavlink(unit, failure_type, instance, value, *extra,
-                                     n_motors=self.plant.n_rotors, start_s=self.t_s)
+            spec = failure_spec(table, unit, failure_type, instance, value, *extra,
+                                n_actuators=len(self.plant.actuators), start_s=self.t_s,
+                                where=self.failure_where)
             if spec is not None:
                 self.inject(spec)
         except FailureRefused as e:
@@ -463,12 +481,12 @@ class SitlVehicle:
         except (ValueError, TypeError) as e:
             return M.MAV_RESULT_DENIED, f"Failure injection: {e}"
         if spec is None:
-            target = FAILURE_UNIT_TARGETS[int(unit)]
-            motor = target == FaultTarget.MOTOR
-            self.clear_faults(target, instance if motor else None)
+            target = table.units[int(unit)]
+            indexed = target in INDEXED_TARGETS
+            self.clear_faults(target, instance if indexed else None)
             return M.MAV_RESULT_ACCEPTED, (f"Failure cleared: {target.value}"
-                                           + (f" {instance or 'all'}" if motor else ""))
-        return M.MAV_RESULT_ACCEPTED, f"Failure injected: {spec.describe()}"
+                                           + (f" {instance or 'all'}" if indexed else ""))
+        return M.MAV_RESULT_ACCEPTED, f"Failure injected: {self.fault_text(spec)}"
 
     # ------------------------------------------------------------------ running
     def run(self, until: Callable[["SitlVehicle"], bool], max_time_s: float,
@@ -489,9 +507,10 @@ class SitlVehicle:
             if until(self):
                 break
         wall = time.perf_counter() - wall0
+        truth = self.plant.truth()
+        touchdown = truth.touchdown_speed_m_s if isinstance(truth, PlantTruth) else math.nan
         return FlightResult(self.log, self.t_s, wall, self.ticks - start, list(self.log.events),
-                            self.plant.truth().touchdown_speed_m_s)
-
+                            touchdown)
 
 # --------------------------------------------------------------------------- the demo pilot
 
@@ -504,11 +523,8 @@ def square_mission(side_m: float, altitude_m: float, speed_m_s: float) -> list[M
 
 
 class ScriptedPilot:
-    """Drives the commander directly through a fixed plan (arm, takeoff, mission, land).
-
-    The MAVLink issue replaces this with a real ground-tool script; the plan stays the same.
-    ``phase`` is one of: wait_ready, takeoff, mission, land, done.
-    """
+    """Drives the commander directly through a fixed plan (arm, takeoff, mission, land), no
+    ground tool in between. ``phase``: wait_ready, takeoff, hold, mission, land, done."""
 
     def __init__(self, altitude_m: float, mission: list[MissionItem], hold_s: float = 6.0,
                  settle_s: float = 2.0) -> None:

@@ -27,7 +27,8 @@ from ftcstack.mavlink.links import MemoryLink
 from ftcstack.harness.sitl import SitlVehicle, log_columns
 from ftcstack.topics import ActuatorCommand
 from vehicles.base import ActuatorFault, ActuatorFaultKind, WorldConfig
-from vehicles.faults import FaultKind, FaultSpec, FaultTarget, parse_fault, spec_from_mavlink
+from ftcstack.harness.failure_injection import spec_from_mavlink
+from vehicles.faults import FaultKind, FaultSpec, FaultTarget, parse_fault
 from vehicles.multirotor import MultirotorPlant
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -207,3 +207,67 @@ def test_mavlink_fleet_goal_denied_outside_a_fleet_and_on_bad_flags() -> None:
     sims[0].autopilot.attach_fleet(None)
     res, text = _fleet_goal(_Ep, [1, 1, 0, 0, nan, nan, nan], None)
     assert res == DENIED and "not in a fleet" in text
+
+
+# ---------------------------------------------------------------- reboot (MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN)
+def _reboot_over_mavlink(sim: SitlVehicle, link) -> int:  # noqa: ANN001 - a MemoryLink
+    from pymavlink.dialects.v20 import common as M
+    gcs = M.MAVLink(None, srcSystem=255, srcComponent=190)
+    link.inject(gcs.command_long_encode(sim.endpoint.sysid, 1, M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN,
+                                        0, 1, 0, 0, 0, 0, 0, 0).pack(gcs))
+    old = sim.autopilot
+    sim.tick()
+    assert sim.autopilot is not old, "the reboot did not rebuild the stack"
+    return sim.params.listener_count
+
+
+def test_a_fleet_member_publishes_again_and_can_enter_fleet_after_a_reboot() -> None:
+    """Reboot over MAVLink on the ground: the new stack has the same fleet member (it publishes
+    again, the other member sees it) and FLEET is available to it once flying."""
+    from ftcstack.mavlink.links import MemoryLink
+    hub, sims = _fleet(2)
+    link = MemoryLink()
+    sims[0].attach_mavlink([link], sysid=1)
+    _run(sims, 2.0)
+    _reboot_over_mavlink(sims[0], link)
+    ap = sims[0].autopilot
+    assert ap.fleet is sims[0].fleet_member and ap.commander.fleet_available
+    seq = sims[0].fleet_member.own
+    _run(sims, 2.0)
+    assert sims[0].fleet_member.own is not seq           # publishing again
+    for s in sims:
+        c = s.autopilot.commander
+        assert c.arm()[0] and c.takeoff(6.0)[0]
+    _run(sims, 8.0)
+    assert sims[0].autopilot.commander.set_mode(NavState.FLEET) == (True, "")
+    _run(sims, 1.0)
+    g = sims[0].autopilot.fleet_guidance
+    assert sims[0].autopilot.status.nav_state == NavState.FLEET
+    assert g is not None and g.n_alive == 2
+
+
+def test_reboots_do_not_grow_the_param_listeners() -> None:
+    """Each reboot closes the old stack before building the new one (``close()``, when the
+    autopilot has it, removes its parameter listeners), so three reboots leave the store with
+    the listeners of one stack."""
+    from ftcstack.autopilot import MultirotorAutopilot
+    from ftcstack.mavlink.links import MemoryLink
+    sim = SitlVehicle(load_airframe("quad_x4"), WorldConfig(seed=0), params=ParamStore())
+    link = MemoryLink()
+    sim.attach_mavlink([link], sysid=1)
+    sim.tick()
+    closed = []
+    real_close = getattr(MultirotorAutopilot, "close", None)
+    ap = sim.autopilot
+    ap.close = lambda: (closed.append(ap), real_close(ap) if real_close else None)
+    base = sim.params.listener_count
+    _reboot_over_mavlink(sim, link)
+    assert closed == [ap]                                  # the old stack was closed
+    counts = [sim.params.listener_count] + [_reboot_over_mavlink(sim, link) for _ in range(2)]
+    if real_close is None:
+        # the autopilot has no close() yet: its stages' listeners stay behind, a constant
+        # number per reboot (nothing else accumulates)
+        leak = counts[0] - base
+        assert counts == [base + leak, base + 2 * leak, base + 3 * leak]
+        pytest.xfail(f"MultirotorAutopilot.close() missing: {leak} listener(s) leak per reboot")
+    assert counts == [base] * 3

@@ -20,7 +20,8 @@ from vehicles.base import BatteryWorld, WorldConfig
 from vehicles.battery import (CHEN_C_TS_F, CHEN_R_SERIES_OHM, CHEN_R_TS_OHM, OCV_DATA,
                               OCV_FIT_MAX_ERROR_V, OCV_FIT_ORDER, OCV_FULL_V, OVERDISCHARGE_SOC,
                               LipoPack, fit_ocv, ocv_cell_v, pack_ageing)
-from vehicles.faults import FaultKind, FaultSpec, FaultTarget, parse_fault, spec_from_mavlink
+from ftcstack.harness.failure_injection import spec_from_mavlink
+from vehicles.faults import FaultKind, FaultSpec, FaultTarget, parse_fault
 from vehicles.multirotor import MultirotorPlant
 from vehicles.sensors import PowerModuleSensor, SensorFault
 
@@ -379,7 +380,7 @@ def test_battery_fault_grammar_and_mavlink_mapping():
     s = spec_from_mavlink(100, 4, 1, 0.7, 3.0, n_motors=8)
     assert (s.kind, s.instance, s.value) == (FaultKind.WEAK_CELL, 3, 0.7)
     assert spec_from_mavlink(100, 0, 0, n_motors=8) is None
-    from vehicles.faults import FailureRefused
+    from ftcstack.harness.failure_injection import FailureRefused
     with pytest.raises(FailureRefused):
         spec_from_mavlink(100, 1, 0, n_motors=8)          # OFF: a dead bus is not modelled
     with pytest.raises(FailureRefused):
