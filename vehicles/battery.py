@@ -1,4 +1,6 @@
-"""Li-Po pack: the equivalent circuit of REFERENCE §003 (Chen & Rincon-Mora 2006), per cell.
+"""Li-Po pack: the equivalent circuit of the battery prognostics chapter of Theilliol, Zhang,
+Chamseddine et al., "Fault-Tolerant Control Methods Design: Applications to UAVs Testbed"
+(after Chen & Rincon-Mora 2006), per cell.
 
 Each of the ``cells`` cells in series (j = 1..n) has its own state of charge and RC branch::
 

@@ -66,6 +66,8 @@ MAG_INCLINATION_DEG = 63.520
 MAG_INTENSITY_GAUSS = 0.48364
 EARTH_FIELD_NED_GAUSS = (0.21523, 0.01334, 0.43290)
 
+#: the world's own ISA troposphere (the stack has its own in ftcstack/frames.py; the world and
+#: the stack share no code beyond the contract)
 ISA_P0_PA = 101325.0
 ISA_T0_K = 288.15
 ISA_LAPSE_K_M = 0.0065

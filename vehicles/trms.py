@@ -59,7 +59,6 @@ class TrmsPlant(Plant[PlantCommand, PlantSample, dict[str, float]]):
 
     n_u = 2
     n_y = 4
-    #: no ActuatorKind for a drive voltage: THRUSTER (reversible), bounds in V
     _NAMES = ("main_rotor", "tail_rotor")
 
     def __init__(self, table: PlantTable, seed: int = 0, exact: bool = False) -> None:
@@ -77,7 +76,7 @@ class TrmsPlant(Plant[PlantCommand, PlantSample, dict[str, float]]):
         self.q_rad = 2.0 * math.pi / float(table["encoder_counts_per_rev"])
         self.angle_noise_rad = float(table["angle_noise_rad"])
         self.tacho_noise = float(table["tacho_noise"])
-        u_max = p["u_max_V"]
+        u_max = p["u_max_V"]          # no ActuatorKind for a drive voltage: THRUSTER, bounds in V
         self.actuators = tuple(ActuatorSpec(n, ActuatorKind.THRUSTER, -u_max, u_max)
                                for n in self._NAMES)
         self.x = np.zeros(7)

@@ -1,4 +1,4 @@
-"""Fault injection, world side (issue 4 item 1): what each fault does to the rotors and the
+"""Fault injection, world side: what each fault does to the rotors and the
 sensors (and that it does nothing else), the one hook ``SitlVehicle.inject`` and its schedule on
 the simulated clock, MAV_CMD_INJECT_FAILURE (gating, every unit, bad params), the ``--fault``
 text form, ``gcs_tools.inject`` against a launched vehicle, and the fault columns of the log.
@@ -400,6 +400,26 @@ def test_spec_from_mavlink_maps_like_px4() -> None:
     assert spec_from_mavlink(4, 0, 1, n_motors=4) is None
     assert spec_from_mavlink(0, 3, 1, n_motors=4).value == 10.0
     assert spec_from_mavlink(101, 1, 0, n_motors=8, start_s=3.0).start_s == 3.0
+
+
+def test_each_vehicle_kind_has_its_own_failure_table() -> None:
+    """The multirotor table and the papers' plants' (unit 101 = an actuator): the same command
+    becomes a motor spec on one and an actuator spec on the other; what a table lacks is
+    UNSUPPORTED, a parameter out of range DENIED."""
+    from ftcstack.harness.failure_injection import (ACTUATOR_FAILURES, MULTIROTOR_FAILURES,
+                                                    FailureRefused, failure_spec)
+    m = failure_spec(MULTIROTOR_FAILURES, 101, 4, 2, 0.5, n_actuators=4)
+    a = failure_spec(ACTUATOR_FAILURES, 101, 4, 2, 0.5, n_actuators=2)
+    assert (m.target, m.kind, m.instance) == (FaultTarget.MOTOR, FaultKind.EFFECTIVENESS, 2)
+    assert (a.target, a.kind, a.instance, a.value) == (FaultTarget.ACTUATOR, FaultKind.EFFECTIVENESS, 2, 0.5)
+    assert math.isnan(failure_spec(ACTUATOR_FAILURES, 101, 2, 0, n_actuators=2).value)
+    assert failure_spec(ACTUATOR_FAILURES, 101, 0, 1, n_actuators=2) is None
+    for args, unsupported in (((0, 1, 1), True), ((101, 7, 1), True), ((101, 4, 3, 0.5), False),
+                              ((101, 4, 1, 1.0), False)):
+        with pytest.raises(FailureRefused) as e:
+            failure_spec(ACTUATOR_FAILURES, *args, n_actuators=2, where=" on trms")
+        assert e.value.unsupported == unsupported, args
+    assert set(MULTIROTOR_FAILURES.units.values()) >= {FaultTarget.MOTOR, FaultTarget.BATTERY}
 
 
 # ============================================================================ text form

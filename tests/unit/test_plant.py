@@ -424,3 +424,88 @@ def test_esc_current_limit_bounds_the_spin_up_current(limit_a):
     unlimited = peak_phase_current(500.0)
     assert limited <= limit_a * 1.05, limited
     assert unlimited > 2 * limit_a, unlimited
+
+
+# ---------------------------------------------------------------- one plant interface, five plants
+PAPER_PLANTS = {"uuv_npsteering": "vehicles.uuv:UUVSteeringPlant",
+                "rlv_attitude": "vehicles.rlv:RLVAttitudePlant",
+                "trms": "vehicles.trms:TrmsPlant",
+                "transport_longitudinal": "vehicles.longitudinal:LongitudinalPlant"}
+
+
+def _paper_plant(name: str):  # noqa: ANN202
+    import importlib
+
+    from ftcstack.config import load_plant_table
+    mod, cls = PAPER_PLANTS[name].split(":")
+    return getattr(importlib.import_module(mod), cls)(load_plant_table(name), seed=0)
+
+
+@pytest.mark.parametrize("name", sorted(PAPER_PLANTS))
+def test_the_papers_plants_implement_the_plant_interface(name: str) -> None:
+    """step(PlantCommand) -> PlantSample, truth() a dict, actuators declared, an ActuatorFault
+    and a FaultSpec on target 'actuator' land in the plant's own fault model and clear again."""
+    from ftcstack.topics import PlantCommand, PlantSample
+    from vehicles.base import Plant
+    from vehicles.faults import FaultKind, FaultSpec, FaultTarget
+    plant = _paper_plant(name)
+    assert isinstance(plant, Plant) and FaultTarget.ACTUATOR in plant.fault_targets
+    n = len(plant.actuators)
+    assert n == plant.n_u and all(a.command_min < a.command_max for a in plant.actuators)
+    tick_us = 10_000
+    obs = plant.step(PlantCommand(0, np.zeros(n)), tick_us)
+    assert isinstance(obs, PlantSample) and isinstance(plant.truth(), dict)
+    healthy = dict(plant.truth())
+    plant.inject_actuator_fault(ActuatorFault(0, ActuatorFaultKind.EFFECTIVENESS, 0.4))
+    plant.apply_fault(FaultSpec(FaultTarget.ACTUATOR, FaultKind.OFF, instance=n))
+    with pytest.raises(ValueError):
+        plant.inject_actuator_fault(ActuatorFault(0, ActuatorFaultKind.PROP_DAMAGE, 0.5))
+    with pytest.raises(ValueError):
+        plant.apply_fault(FaultSpec(FaultTarget.MOTOR, FaultKind.OFF, instance=1))
+    with pytest.raises(ValueError):
+        plant.apply_fault(FaultSpec(FaultTarget.ACTUATOR, FaultKind.OFF, instance=n + 1))
+    faulty = _fault_state(plant)
+    plant.clear_fault(FaultTarget.ACTUATOR, n)
+    plant.clear_actuator_fault(0)
+    assert _fault_state(plant) != faulty
+    plant.apply_fault(FaultSpec(FaultTarget.ACTUATOR, FaultKind.STUCK))      # at its position
+    plant.clear_fault(FaultTarget.ACTUATOR, 0)
+    assert healthy.keys() == plant.truth().keys()
+
+
+def _fault_state(plant) -> str:  # noqa: ANN001
+    """A plant's fault model as text (each plant keeps its own fields)."""
+    fields = ("_faults", "eff", "off", "locked", "eff_a", "lock_rad")
+    return repr([getattr(plant, f, None) for f in fields])
+
+
+def test_the_multirotor_takes_the_generic_actuator_fault_calls() -> None:
+    plant = MultirotorPlant(load_airframe("quad_x4"), WorldConfig(seed=0, exact_plant=True))
+    plant.inject_actuator_fault(ActuatorFault(1, ActuatorFaultKind.OFF))
+    plant.inject_actuator_fault(ActuatorFault(2, ActuatorFaultKind.EFFECTIVENESS, 0.5))
+    assert plant.truth().thrust_effectiveness.tolist() == [1.0, 0.0, 0.5, 1.0]
+    plant.clear_actuator_fault(1)
+    assert plant.truth().thrust_effectiveness.tolist() == [1.0, 1.0, 0.5, 1.0]
+    plant.clear_actuator_fault()
+    assert plant.faults == {}
+
+
+def test_a_papers_plant_takes_the_fault_schedule_of_the_sitl_vehicle() -> None:
+    """The same schedule as the multirotor: --fault text on target actuator, start and clear
+    as log events, refused targets and instances."""
+    from ftcstack.harness.plant_sitl import PLANT_VEHICLES, PlantSitlVehicle
+    from vehicles.faults import parse_fault
+    v = PlantSitlVehicle(PLANT_VEHICLES["uuv_npsteering"])
+    v.inject(parse_fault("actuator:2:effectiveness=0.25@0.5+1"))
+    while v.t_s < 0.8:
+        v.tick()
+    assert v.plant.eff_a.tolist() == [1.0, 0.25] and len(v.active_faults()) == 1
+    while v.t_s < 2.0:
+        v.tick()
+    assert v.plant.eff_a.tolist() == [1.0, 1.0] and not v.active_faults()
+    texts = [t for _, t in v.log.events]
+    assert texts == ["fault injected: actuator 2 effectiveness 0.25",
+                     "fault cleared: actuator 2 effectiveness 0.25"]
+    for bad in ("motor:1:off", "gyro:stuck", "actuator:3:off"):
+        with pytest.raises(ValueError):
+            v.inject(parse_fault(bad))
