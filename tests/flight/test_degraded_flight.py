@@ -1,4 +1,4 @@
-"""Degraded flight after actuator loss (issue 4 item 3): closed loop, lockstep, seeded,
+"""Degraded flight after actuator loss : closed loop, lockstep, seeded,
 perturbed plants, measured against the plant's truth.
 
 The ``..._known_fault`` tests replace the actuator FDD by a TEST-ONLY oracle that reports the

@@ -1,7 +1,7 @@
 """Closed-loop flights (plant + full stack, lockstep, perturbed plants): takeoff to 10 m and
 hold, a 10 m square at 2 m/s, land; all three airframes, three seeds each.
 
-Acceptance (issue 2): estimator RMS attitude < 1 deg, horizontal < 0.5 m, vertical < 0.3 m;
+Acceptance: estimator RMS attitude < 1 deg, horizontal < 0.5 m, vertical < 0.3 m;
 altitude within 0.2 m of the setpoint (estimate) after settling; cross-track RMS < 0.3 m
 (estimate) and < 0.7 m (truth); touchdown < 0.5 m/s.
 """

@@ -1,4 +1,4 @@
-"""§000 DFTC bandwidth cutback on the RLV attitude plant (issue 7 acceptance), lockstep, seeded,
+"""§000 DFTC bandwidth cutback on the RLV attitude plant (Zhu et al. 2002; the acceptance), lockstep, seeded,
 perturbed plant (exact=False). Cut for the CI budget: seed 0 for every case, seeds 1-2 only for
 the cutback verdict; 25 s runs for the manoeuvre (it settles ~6 s after its start,
 the scenario runs 40 s) and 15 s for the abort and healthy cases; the scenario's extra policy

@@ -1,4 +1,4 @@
-"""REFERENCE §001 / issue 7: the longitudinal transport aircraft (vehicles/longitudinal.py), the
+"""Dhadekar & Talole 2018 ("Robust Fault Tolerant Longitudinal Aircraft Control"): the longitudinal transport aircraft (vehicles/longitudinal.py), the
 NDI + UDE + allocation stack (ftcstack/papers/stacks/ndi_ude.py) and the three-phase scenarios
 (ftcstack/papers/runners/s001_ndi_ude.py). Lockstep, seeded; the scenario runs use the perturbed
 plant (exact=False). Cut for the CI budget: one seed (0) per gust case (seeds 0-1 were checked

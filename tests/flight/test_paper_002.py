@@ -1,4 +1,4 @@
-"""REFERENCE §002 on its own plant (issue 7): the TRMS (vehicles/trms.py, the Feedback
+"""The adaptive robust FTC thesis' ARFTC on its own plant: the TRMS (vehicles/trms.py, the Feedback
 Instruments manual's model), the adaptive second-order sliding-mode FTC
 (ftcstack/papers/stacks/trms_smc.py) and scenario s002_trms_asmc (main rotor K = 0.4 at t_f, tail
 locked at its trim for 5 s). Lockstep, seeded, perturbed plants unless a test says exact.
@@ -147,7 +147,7 @@ def test_s002_scenario_acceptance_seed0(tmp_path: Path) -> None:
     assert all(res["checks"].values()), res["checks"]
     m = res["metrics"]
     a, b = m["arftc"], m["baseline"]
-    # issue 7: elevation tracked during the lock, azimuth bounded then converging, less TV
+    # acceptance: elevation tracked during the lock, azimuth bounded then converging, less TV
     assert a["psi_peak_err_during_lock_rad"] < 0.05 < b["psi_peak_err_during_lock_rad"]
     assert a["phi_peak_err_during_lock_rad"] < 0.3 < b["phi_peak_err_during_lock_rad"]
     assert a["phi_conv_time_s"] < 15.0 and a["phi_sse_rad"] < 0.02

@@ -1,7 +1,7 @@
 """§004 (Nabil et al. 2013) on its own plant: NPS UUV steering (vehicles/uuv.py), the six-filter
 KF bank + eigenstructure reconfiguration stack (ftcstack/papers/stacks/uuv_ftc.py) and the scenario
 runner (ftcstack/papers/runners/s004_uuv.py). Lockstep, seeded, perturbed plant (exact=False) unless
-a test says otherwise. Issue 7 acceptance for §004: test_fdd_over_ten_seeds and
+a test says otherwise. The acceptance: test_fdd_over_ten_seeds and
 test_scenario_acceptance. Runtime ~20 s (10 + 10 seeds of the 40 s scenario, FDD only)."""
 
 from __future__ import annotations
@@ -98,14 +98,14 @@ def test_eigenstructure_assignment_and_the_papers_printed_gains() -> None:
     # the unreconfigured faulty loop keeps the nominal gains: a slow mode near 0.99
     b_f = st.b * np.array([1.0, 0.25])
     assert np.sort(np.linalg.eigvals(st.a + b_f @ st.k_nom).real)[1] > 0.98
-    # REFERENCE §004: the gains printed in the paper do not place the desired eigenvalues
+    # Nabil et al. 2013: the gains printed in the paper do not place the desired eigenvalues
     a, b = zoh(TABLE["a_c"], TABLE["b_c"], 0.1)
     eig_paper = np.sort(np.linalg.eigvals(a + b @ TABLE["k_paper_printed"]).real)
     assert np.allclose(eig_paper, [0.916, 0.971, 1.012], atol=1e-3), eig_paper
 
 
 def test_fdd_over_ten_seeds() -> None:
-    """Issue 7 §004: stern-rudder gamma 0.75 at k = 50 (first visible in y(51)). Over 10 seeds:
+    """Stern-rudder gamma 0.75 at k = 50 (first visible in y(51)). Over 10 seeds:
     act_group and act2 over threshold within 5 samples (k <= 55), act1 and the three sensor
     filters never over threshold (whole 40 s run), isolation = stern rudder, estimate within 0.02
     of 0.75 for every k >= 100; none before the fault; fault-free runs never detect."""

@@ -1,4 +1,4 @@
-"""Battery over MAVLink (issue 5): BATTERY_STATUS, SYS_STATUS's battery fields and BATTERY_INFO
+"""Battery over MAVLink: BATTERY_STATUS, SYS_STATUS's battery fields and BATTERY_INFO
 from the battery monitor's BatteryHealth, the battery parameters through the parameter protocol,
 the battery STATUSTEXTs; in process (MemoryLink, lockstep, a pymavlink parser of the project
 dialect), and against a launched vehicle with MAVSDK's telemetry.battery() and pymavlink's

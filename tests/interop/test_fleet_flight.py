@@ -1,4 +1,4 @@
-"""Issue 6 acceptance, flown by real processes: ``ftcstack fleet`` starts five X8 vehicle
+"""The fleet acceptance, flown by real processes: ``ftcstack fleet`` starts five X8 vehicle
 processes (zenoh over loopback TCP, free ports, 12 m spawn grid), the test flies them over
 MAVLink as a ground station would (pymavlink: arm, takeoff, a DO_REPOSITION each outward at its
 own speed of 2-4 m/s for 5 s, so they start spread out (D_max > 2R) with different

@@ -1,4 +1,4 @@
-"""The zenoh fleet link (issue 6 item 1): encoding, state exchange, liveliness, drops, status.
+"""The zenoh fleet link : encoding, state exchange, liveliness, drops, status.
 
 Hermetic: every session is on 127.0.0.1 with a free TCP port picked here and multicast
 scouting off; every session and subprocess started here is closed here. Time limits are wall

@@ -1,4 +1,4 @@
-"""Fleet ground tools (issue 6 part 2): the FLEET LOG reader and fleet figures
+"""Fleet ground tools: the FLEET LOG reader and fleet figures
 (gcs_tools.fleet_analysis), the zenoh ground monitor (gcs_tools.fleet_monitor) and the fleet
 plot (gcs_tools.fleet_plot).
 
@@ -29,7 +29,7 @@ from gcs_tools.fleet_analysis import FLEET_LOG_COLUMNS, load_fleet, read_fleet_l
 ROOT = Path(__file__).resolve().parents[2]
 ENV = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
 
-# the contract's column list (issue 6 part 2), verbatim
+# the fleet log's column list, verbatim
 CONTRACT_COLUMNS = """
   t_s wall_s sysid
   truth.pos_n_m truth.pos_e_m truth.pos_d_m truth.vel_n_m_s truth.vel_e_m_s truth.vel_d_m_s

@@ -1,4 +1,4 @@
-"""MAVSDK's failure plugin end to end (issue 4 acceptance): a launched ``ftcstack launch`` X8
+"""MAVSDK's failure plugin end to end : a launched ``ftcstack launch`` X8
 (octo_x8_coax, --speedup 2), MAVSDK-Python 4.x (pip ``mavsdk``, the ctypes binding).
 
 As with PX4: failure injection is refused until SYS_FAILURE_EN = 1 (MAVSDK's plugin reads the

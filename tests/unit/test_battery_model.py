@@ -1,5 +1,6 @@
-"""The plant's Li-Po pack (vehicles/battery.py, REFERENCE §003) and its faults: driven directly,
-no flight. Acceptance "Model" of issue 5: charge bookkeeping to the cut-off, the charge left
+"""The plant's Li-Po pack (vehicles/battery.py; the battery PHM of Theilliol,
+Zhang, Chamseddine et al.) and its faults: driven directly,
+no flight. The battery model's acceptance: charge bookkeeping to the cut-off, the charge left
 below the cut-off, the R_int I sag and the RC relaxation, the OCV fit, ageing, a weak cell and
 the power-module faults."""
 

@@ -1,4 +1,4 @@
-"""The fault-tolerant flocking law (REFERENCE §003) on seeded point-mass fleets."""
+"""The fault-tolerant flocking law (Theilliol, Zhang, Chamseddine et al., UAV-testbed lecture notes) on seeded point-mass fleets."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 name: rlv_attitude
 description: >
-  Reusable-launch-vehicle rigid-body attitude (REFERENCE §000, Zhu et al. 2002 illustrative
+  Reusable-launch-vehicle rigid-body attitude (Zhu et al. 2002, the illustrative
   example: Euler-angle kinematics, dh/dt = -omega x h + tau, h = J omega) with X-33 mass
   properties and redundant effectors: left/right elevons, left/right rudders (deflection and rate
   limits, first-order actuator lag) and three reaction-control (RCS) jet couples (roll, pitch,
@@ -11,8 +11,7 @@ sources:
   zhu2002: >
     J. J. Zhu, D. A. Lawrence, J. Fisher, Y. B. Shtessel, A. S. Hodel, P. Lu, "Direct Fault
     Tolerant RLV Attitude Control - A Singular Perturbation Approach", extended abstract,
-    AIAA Guidance, Navigation and Control Conference 2002 (seed 000; clean restatement in
-    shared/REFERENCE.md §000): sections 2-5, the illustrative example (rigid body, inner loop
+    AIAA Guidance, Navigation and Control Conference 2002: sections 2-5, the illustrative example (rigid body, inner loop
     tau_c = K_inner J (omega_c - omega), outer loop omega_c = K_outer R^-1 (gamma_c - gamma)),
     a(t), a_eff with kappa(a) = a^r, K_eff = 1/a_eff, T_min as the abort indicator.
   shtessel2000: >
@@ -28,7 +27,7 @@ sources:
     the X-33 mixes aerosurfaces (elevons, rudders, body flaps), RCS thrusters and aerospike
     thrust-vector control; used here for the choice of effector set only, not for numbers.
   assumed: >
-    assumed by the ftcstack §000 reproduction (issue 7); each note says why. The extended
+    assumed by the ftcstack reproduction of Zhu et al. 2002; each note says why. The extended
     abstract gives no numbers for its example, so effector derivatives, limits, noise, gains
     and the scenario are chosen to make the example concrete and are stated here.
 params:

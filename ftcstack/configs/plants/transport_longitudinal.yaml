@@ -1,4 +1,4 @@
-# Longitudinal transport aircraft of REFERENCE §001 (Dhadekar & Talole, IFAC PapersOnLine 51-1,
+# Longitudinal transport aircraft of "Robust Fault Tolerant Longitudinal Aircraft Control" (Dhadekar & Talole, IFAC PapersOnLine 51-1,
 # 2018): flight-path-angle tracking at constant speed with elevator (primary) and stabilizer
 # (secondary). The seed's coefficients (Romano & Singh 1990) are not available: this table uses
 # the Boeing 747 at flight condition 7 (20,000 ft, Mach 0.8, clean) of Heffley & Jewell (1972),
@@ -92,12 +92,12 @@ params:
   t_failure_s: {value: 20.0, unit: s, source: paper, note: "elevator failed (w1 = 0) from here"}
   w_partial: {value: 0.5, unit: "-", source: paper}
   gust_case_t_s: {value: [5.0, 15.0, 25.0], unit: s, source: paper, note: "cases 1-3"}
-  accept_window_s: {value: 2.0, unit: s, source: assumed, note: "issue 7: windows excluded after each phase change and gust onset"}
-  accept_err_deg: {value: 1.0, unit: deg, source: assumed, note: "issue 7 acceptance bound"}
+  accept_window_s: {value: 2.0, unit: s, source: assumed, note: "acceptance check: windows excluded after each phase change and gust onset"}
+  accept_err_deg: {value: 1.0, unit: deg, source: assumed, note: "acceptance bound on the tracking error"}
   # --- stack (ftcstack/papers/stacks/ndi_ude.py) ---
   tick_hz: {value: 500.0, unit: Hz, source: assumed, note: "stack loop rate (tau_ude / T = 20)"}
   tau_ude_s: {value: 0.04, unit: s, source: assumed,
-    note: "paper: 1 ms (needs a several-kHz loop); 40 ms at 500 Hz (issue 7 allows 20-50 ms): the per-sample estimation error (sensor noise through (2/tau) y'') is 2.9 / 2.0 / 1.6 % RMS, 11.6 / 8.3 / 6.5 % peak of the lumped disturbance at 20 / 30 / 40 ms"}
+    note: "paper: 1 ms (needs a several-kHz loop); 40 ms at 500 Hz (the acceptance allows 20-50 ms): the per-sample estimation error (sensor noise through (2/tau) y'') is 2.9 / 2.0 / 1.6 % RMS, 11.6 / 8.3 / 6.5 % peak of the lumped disturbance at 20 / 30 / 40 ms"}
   settling_s: {value: 2.0, unit: s, source: paper, note: "error dynamics, 2 % settling time (the pole pattern is scaled to meet it)"}
   zeta: {value: 0.707, unit: "-", source: paper}
   third_pole_ratio: {value: 5.0, unit: "-", source: assumed,

@@ -7,7 +7,7 @@ description: >-
   gyroscopic moment K_gy M_1 phi' cos(psi) on elevation and the main rotor's reaction torque
   M_R = K_c (T_0 s + 1)/(T_p s + 1) tau_1 on azimuth; inputs +-2.5 V. Used by vehicles/trms.py
   (the world) and ftcstack/papers/stacks/trms_smc.py (the nominal model of the stack), scenario
-  s002_trms_asmc (REFERENCE §002: adaptive second-order sliding mode FTC).
+  s002_trms_asmc (the adaptive robust FTC thesis' ARFTC: adaptive second-order sliding mode FTC).
 sources:
   feedback_manual: >-
     Feedback Instruments Ltd., "Twin Rotor MIMO System Control Experiments 33-949S" (manual of
@@ -30,11 +30,11 @@ sources:
     rotor MIMO system", Scientific Reports 12 (2022), doi:10.1038/s41598-022-21357-3, Table 2
     "The parameters of TRMS" (the manual's values restated, k_gy = 0.05; it prints b2 as 0.9
     and k_c as 2 where JAMRIS 2025 has 0.09 and -0.2).
-  issue7: >-
-    ftcstack issue 7 (the project's acceptance for §002 on the TRMS): main rotor loses 60 %
+  failure_scenario: >-
+    The ftcstack failure scenario for the thesis' ARFTC on the TRMS (the acceptance): main rotor loses 60 %
     (K = 0.4) plus the tail rotor locked at its trim value for 5 s.
   thesis002: >-
-    REFERENCE §002 (seed 002): the thesis' ARFTC (second-order sliding mode on sliding
+    The adaptive robust fault-tolerant control thesis (ARFTC, AMMFTC, FTAC): its ARFTC (second-order sliding mode on sliding
     variables, Gao's reaching law, adaptive compensation of unknown loss-of-effectiveness and
     lock-in-place failures, u_j = K_j v_j or u_j = u_Fj) and its metrics (max overshoot,
     convergence time, steady-state error of e = y - yr, CE = integral u^2 dt, TV = sum |u_k+1 -
@@ -99,7 +99,7 @@ params:
   ref_phi_rad: {value: 0.5, unit: rad, source: assumed, note: "azimuth set-point (away from 0 so both axes move; tail trim about -1.4 V there)"}
   ref_step_s: {value: 1.0, unit: s, source: assumed, note: "time of the set-point steps (smoothed by the reference model)"}
   t_fault_s: {value: 20.0, unit: s, source: assumed, note: "failure time T_F (the thesis' T_Fj, unknown to the stack): both axes settled by then; main rotor K = 0.4 from then on, tail locked at its current (trim) input for lock_len_s"}
-  K_main: {value: 0.4, unit: '1', source: issue7, note: "main rotor effectiveness after the failure (loses 60 %)"}
-  lock_len_s: {value: 5.0, unit: s, source: issue7, note: "tail rotor lock-in-place duration (at its trim value)"}
+  K_main: {value: 0.4, unit: '1', source: failure_scenario, note: "main rotor effectiveness after the failure (loses 60 %)"}
+  lock_len_s: {value: 5.0, unit: s, source: failure_scenario, note: "tail rotor lock-in-place duration (at its trim value)"}
   conv_band_rad: {value: 0.02, unit: rad, source: assumed, note: "convergence time = last time |e| > band after the event (13 encoder counts; above the Coulomb-friction hunting of the azimuth, ~0.01 rad)"}
   sse_window_s: {value: 5.0, unit: s, source: assumed, note: "steady-state error = mean |e| over the last 5 s of the run"}

@@ -1,7 +1,7 @@
 name: uuv_npsteering
 description: >-
   NPS UUV (AUV II) decoupled steering subsystem, states [v sway m/s, r yaw rate rad/s, psi heading rad],
-  inputs [bow rudder, stern rudder] rad, outputs [r, psi]; the plant, sensors and faults of REFERENCE §004
+  inputs [bow rudder, stern rudder] rad, outputs [r, psi]; the plant, sensors and faults of Nabil, Sobaih & Abou Zalam, "Active Fault Tolerant Control of Unmanned Underwater Vehicles", 2013
   (Nabil et al. 2013) with the KF-bank FDD and eigenstructure-reconfiguration settings of the stack
   (ftcstack/papers/stacks/uuv_ftc.py) and the paper's scenario (ftcstack/papers/runners/s004_uuv.py).
 sources:
@@ -54,7 +54,7 @@ params:
     value: [[-0.1866, -0.0953, 0.0240], [-0.2971, 0.1285, 0.1473]]
     unit: "rad per SI state"
     source: nabil2013
-    note: "gain K printed in 'Simulation Results' (rows bow, stern; read from the garbled seed); only used to show it does not place eig_desired (eig(A + B K) = 0.916, 0.971, 1.012, as REFERENCE §004 says)"
+    note: "gain K printed in 'Simulation Results' (rows bow, stern; read from the garbled seed); only used to show it does not place eig_desired (eig(A + B K) = 0.916, 0.971, 1.012, as the paper says)"
   rudder_limit_rad: {value: [0.3490659, 0.3490659], unit: rad, source: mss_npsauv, note: "+-20 deg on every control surface of NPS AUV II"}
   rudder_rate_limit_rad_s:
     value: [0.7, 0.7]

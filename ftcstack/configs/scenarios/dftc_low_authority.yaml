@@ -1,8 +1,8 @@
 name: dftc_low_authority
 description: >
   Quadrotor with motor 1 at 30 % effectiveness flying aggressive legs: authority short of the
-  demand, where the DFTC bandwidth cutback (REFERENCE §000) has to act. The expectations here
-  are the safety floor; the cutback on/off comparison is the DFTC test's (issue 4, acceptance 10).
+  demand, where the DFTC bandwidth cutback (Zhu et al. 2002) has to act. The expectations here
+  are the safety floor; the cutback on/off comparison is tests/flight/test_dftc.py's.
 airframe: quad_x4
 seed: 1
 seeds: [1]

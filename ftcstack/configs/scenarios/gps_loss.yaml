@@ -1,7 +1,7 @@
 name: gps_loss
 description: >
   X8 hovering at 10 m loses GPS for good. Detected and isolated to the GPS; the vehicle holds
-  altitude and heading, warns, and lands on the stack's timeout (issue 4, acceptance 8).
+  altitude and heading, warns, and lands on the stack's timeout.
 airframe: octo_x8_coax
 seed: 1
 seeds: [1, 2]

@@ -1,8 +1,7 @@
 name: gyro_bias_step
 description: >
   X8 hovering at 10 m; the gyro's roll axis steps by 0.05 rad/s. Detected and isolated to the
-  gyro; the estimator compensates or excludes it and the vehicle keeps flying its plan
-  (issue 4, acceptance 8).
+  gyro; the estimator compensates or excludes it and the vehicle keeps flying its plan.
 airframe: octo_x8_coax
 seed: 1
 seeds: [1, 2]

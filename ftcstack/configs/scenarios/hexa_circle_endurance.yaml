@@ -1,6 +1,7 @@
 name: hexa_circle_endurance
 description: >
-  REFERENCE §003 battery PHM mission (issue 5): hexarotor on a circle of radius 500 m at 20 m
+  The battery PHM mission of Theilliol, Zhang, Chamseddine et al. (UAV-testbed lecture notes):
+  hexarotor on a circle of radius 500 m at 20 m
   altitude with the 4S 6200 mAh 25 C pack, flown lap after lap until the TRUE terminal voltage
   under load reaches the cut-off (4 x 3.5 V), then landed where it is. The monitor starts from an
   initial SoC guess 20 % off (BAT_SOC_INIT 0.8, truth 1.0) and the power module reads the current

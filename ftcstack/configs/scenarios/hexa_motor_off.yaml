@@ -1,7 +1,7 @@
 name: hexa_motor_off
 description: >
   Hexarotor hovering at 10 m; motor 1 off. Position held within 1.5 m (yaw may be given up,
-  as the PNPNPN spin order requires), then it lands safely (issue 4, acceptance 5).
+  as the PNPNPN spin order requires), then it lands safely.
 airframe: hexa_x6
 seed: 1
 seeds: [1, 2]

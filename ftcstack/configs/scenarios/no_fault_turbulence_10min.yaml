@@ -1,7 +1,7 @@
 name: no_fault_turbulence_10min
 description: >
   No fault: 10 minutes of X8 flight (squares and holds) in a steady wind with turbulence and a
-  gust, perturbed plant. Zero false detections over 5 seeds (issue 4, acceptance 7).
+  gust, perturbed plant. Zero false detections over 5 seeds.
 airframe: octo_x8_coax
 seed: 1
 seeds: [1, 2, 3, 4, 5]

@@ -1,7 +1,7 @@
 name: quad_motor_off
 description: >
   Quadrotor X4 hovering at 10 m; motor 1 off. Relaxed hover (yaw given up, let spin, position
-  kept), no flip (tilt < 35 deg), then it lands with touchdown < 2 m/s (issue 4, acceptance 6).
+  kept), no flip (tilt < 35 deg), then it lands with touchdown < 2 m/s.
 airframe: quad_x4
 seed: 1
 seeds: [1, 2]

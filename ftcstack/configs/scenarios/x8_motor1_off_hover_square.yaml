@@ -2,7 +2,7 @@ name: x8_motor1_off_hover_square
 description: >
   Octocopter X8 hovering at 10 m; motor 1 off 10 s after the takeoff ends. It must be detected
   and isolated to motor 1 within 0.5 s, hold altitude (0.5 m), attitude (5 deg) and position
-  (1 m), then fly a square and land (issue 4, acceptance 1).
+  (1 m), then fly a square and land.
 airframe: octo_x8_coax
 seed: 1
 seeds: [1, 2, 3, 4, 5]

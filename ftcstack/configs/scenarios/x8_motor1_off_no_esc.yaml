@@ -1,7 +1,7 @@
 name: x8_motor1_off_no_esc
 description: >
   As x8_motor1_off_hover_square with ESC telemetry switched off: the bank alone must detect and
-  isolate motor 1 within 0.5 s (issue 4, acceptance 3).
+  isolate motor 1 within 0.5 s.
 airframe: octo_x8_coax
 seed: 1
 seeds: [1, 2, 3, 4, 5]

@@ -1,7 +1,7 @@
 name: x8_motor5_half
 description: >
   X8 hovering at 10 m; motor 5 drops to 50 % effectiveness. The estimate must be within 0.05
-  of 0.5 within 2 s and stay there; no other motor blamed (issue 4, acceptance 4).
+  of 0.5 within 2 s and stay there; no other motor blamed.
 airframe: octo_x8_coax
 seed: 1
 seeds: [1, 2]

@@ -1,6 +1,6 @@
 name: x8_patrol_until_failsafe
 description: >
-  Issue 5, time-based battery failsafe: an octocopter X8 takes off with a partly charged pack
+  Time-based battery failsafe: an octocopter X8 takes off with a partly charged pack
   (SoC 0.6, to keep the flight short: at the X8's ~18 A hover load the 3.5 V/cell cut-off comes
   at SoC ~0.2, so ~0.4 is usable) and patrols a 40 m square centred 150 m north of home at 5 m/s,
   20 m up, lap after lap, until the commander's remaining-flight-time failsafe

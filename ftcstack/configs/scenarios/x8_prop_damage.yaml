@@ -2,7 +2,7 @@ name: x8_prop_damage
 description: >
   X8 hovering at 10 m; motor 7's propeller loses half its thrust at unchanged speed (ESC
   telemetry cannot see it). Detected and isolated to motor 7 within 0.5 s with the
-  single-fault bounds, on perturbed plants over 5 seeds (issue 4, acceptance 3).
+  single-fault bounds, on perturbed plants over 5 seeds.
 # motor 7 (the lower rotor of the front-left arm) is meant to be one not used while tuning the
 # bank (the bank was tuned on motors 1 and 3).
 airframe: octo_x8_coax

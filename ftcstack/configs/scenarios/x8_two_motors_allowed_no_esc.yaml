@@ -2,7 +2,7 @@ name: x8_two_motors_allowed_no_esc
 description: >
   X8 hovering at 10 m loses motor 1, then motor 2 five seconds later: a pair the post-fault
   attainable set allows at the airframe's thrust-to-weight. Both isolated correctly within
-  0.5 s with ESC telemetry off (issue 4, acceptances 2 and 3).
+  0.5 s with ESC telemetry off.
 # From ftcstack/allocation/attainable.py pair_table() (tests/test_reallocation.py): with motors 1
 # and 2 (the two top ccw rotors of opposite arms) lost, full control remains (healthy T/W 2.25).
 airframe: octo_x8_coax

@@ -1,8 +1,7 @@
 name: x8_two_motors_disallowed
 description: >
   X8 hovering at 10 m loses motors 1 and 7 (5 s apart): a pair the post-fault attainable set
-  does not allow with full control. Yaw is given up, position held within 2 m, it lands
-  (issue 4, acceptance 2).
+  does not allow with full control. Yaw is given up, position held within 2 m, it lands.
 # From ftcstack/allocation/attainable.py pair_table() (tests/test_reallocation.py): losing
 # 1 and 7 (top front-right ccw, bottom front-left ccw) leaves hover possible only with yaw free.
 # The plan asks to land after the hold; if the stack lands by itself earlier the hold

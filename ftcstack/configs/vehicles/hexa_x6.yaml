@@ -22,7 +22,7 @@ rotors:
   - {position_frd_m: [-0.2382,  0.1375, -0.04], spin: ccw, lambda0_per_s: 0.9e-5, beta: 0.5}
   - {position_frd_m: [ 0.2382,  0.1375, -0.04], spin: ccw, lambda0_per_s: 0.5e-5, beta: 0.5}
   - {position_frd_m: [-0.2382, -0.1375, -0.04], spin: cw,  lambda0_per_s: 1.0e-5, beta: 0.5}
-reliability: {series: [1, 2, 3, 4, 5, 6]}   # counted as all in series (REFERENCE §003; no coaxial spare)
+reliability: {series: [1, 2, 3, 4, 5, 6]}   # counted as all in series (Theilliol, Zhang, Chamseddine et al.; no coaxial spare)
 motor:
   kt_n_s2_rad2: 2.08e-5
   kq_nm_s2_rad2: 3.79e-7

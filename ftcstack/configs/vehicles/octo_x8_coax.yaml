@@ -23,7 +23,7 @@ rotors:
   - {position_frd_m: [ 0.2121, -0.2121,  0.05], spin: ccw, lambda0_per_s: 0.1e-5, beta: 0.5, thrust_efficiency: 0.8}
   - {position_frd_m: [-0.2121,  0.2121,  0.05], spin: ccw, lambda0_per_s: 0.5e-5, beta: 0.5, thrust_efficiency: 0.8}
 # reliability block diagram (ftcstack.config.ReliabilityBlock): each coaxial pair works while
-# either of its motors works, the four arms in series (REFERENCE §003, Qball-X8)
+# either of its motors works, the four arms in series (Theilliol, Zhang, Chamseddine et al., Qball-X8)
 reliability: {series: [{parallel: [1, 5]}, {parallel: [2, 6]}, {parallel: [3, 7]}, {parallel: [4, 8]}]}
 motor:
   kt_n_s2_rad2: 2.08e-5

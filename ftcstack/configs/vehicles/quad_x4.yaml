@@ -18,7 +18,7 @@ rotors:
   - {position_frd_m: [-0.1591, -0.1591, -0.03], spin: ccw, lambda0_per_s: 0.9e-5, beta: 0.5}
   - {position_frd_m: [ 0.1591, -0.1591, -0.03], spin: cw,  lambda0_per_s: 0.5e-5, beta: 0.5}
   - {position_frd_m: [-0.1591,  0.1591, -0.03], spin: cw,  lambda0_per_s: 0.5e-5, beta: 0.5}
-reliability: {series: [1, 2, 3, 4]}   # no redundancy: any motor lost fails the system (REFERENCE §003)
+reliability: {series: [1, 2, 3, 4]}   # no redundancy: any motor lost fails the system (Theilliol, Zhang, Chamseddine et al.)
 motor:
   kt_n_s2_rad2: 1.42e-5
   kq_nm_s2_rad2: 2.35e-7

@@ -1,4 +1,4 @@
-"""Reproduction runs of the papers' scenarios (issue 7, docs/REPRODUCTION.md): wiring like
+"""Reproduction runs of the papers' scenarios (docs/REPRODUCTION.md): wiring like
 sitl.py (each run holds a plant from vehicles/ and a stack from ftcstack.papers.stacks, lockstep,
 seeded). ``ftcstack scenario NAME`` runs one: it writes ``metrics.json`` and a PNG into the
 output folder and returns ``{"metrics": {...}, "checks": {name: bool}, "png": path}``."""

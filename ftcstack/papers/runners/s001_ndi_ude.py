@@ -1,4 +1,5 @@
-"""Scenarios s001_ndi_ude_gust5|15|25 (REFERENCE §001, Dhadekar & Talole 2018 Sec. 5, issue 7):
+"""Scenarios s001_ndi_ude_gust5|15|25 (Dhadekar & Talole 2018, "Robust Fault Tolerant
+Longitudinal Aircraft Control", Sec. 5):
 30 s of flight-path-angle tracking, gamma_d = 30 deg; 0-10 s healthy, 10-20 s elevator at 50 %,
 20-30 s elevator failed (w1 = 0); the 1-cos gust starts at 5, 15 or 25 s; the 5 sin(2t) input
 disturbance throughout. Wiring only: the plant (vehicles.longitudinal, seeded, perturbed) and
@@ -174,7 +175,7 @@ def metrics(log: dict[str, np.ndarray], gust_t_s: float | None, table: PlantTabl
 
 
 def checks(m: dict[str, float], mb: dict[str, float], table: PlantTable) -> dict[str, bool]:
-    """Issue 7's acceptance points for §001 from the FTC run ``m`` and the NDI-alone run ``mb``."""
+    """The acceptance points of the Dhadekar & Talole reproduction from the FTC run ``m`` and the NDI-alone run ``mb``."""
     bound = float(table["accept_err_deg"])
     half = float(table["w_partial"])
     return {

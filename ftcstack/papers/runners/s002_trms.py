@@ -1,11 +1,11 @@
-"""Scenario s002_trms_asmc (REFERENCE §002, issue 7): TRMS set-point tracking on both axes, the
+"""Scenario s002_trms_asmc (the adaptive robust FTC thesis' ARFTC): TRMS set-point tracking on both axes, the
 main rotor loses 60 % (K = 0.4) at t_f and the tail rotor is locked at its trim input for 5 s;
 the adaptive second-order sliding-mode FTC (ftcstack.papers.stacks.trms_smc, ``ftc=True``) beside the
 same controller with its FTC part off (``ftc=False``). Wiring only: plant (vehicles.trms) and
 stack stepped lockstep, the command computed from sample k applies during k..k+1; the faults
 are scheduled on the plant, the stack has to find them itself.
 
-Metrics (thesis, REFERENCE §002) of e = y - yr on truth, per axis and controller: max overshoot
+Metrics (the thesis') of e = y - yr on truth, per axis and controller: max overshoot
 of the set-point step (% of the step), peak |e| after the failure, convergence time (elevation:
 after t_f; azimuth: after the tail's release, the last time |e| > conv_band_rad), steady-state
 error (mean |e| over the last sse_window_s), control energy CE = integral v^2 dt and total

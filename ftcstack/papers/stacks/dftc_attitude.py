@@ -1,5 +1,5 @@
-"""Direct fault-tolerant RLV attitude control by bandwidth cutback (REFERENCE §000, Zhu et al.
-2002, "Direct Fault Tolerant RLV Attitude Control - A Singular Perturbation Approach").
+"""Direct fault-tolerant RLV attitude control by bandwidth cutback (Zhu, Lawrence, Fisher,
+Shtessel, Hodel & Lu, AIAA GNC 2002, "Direct Fault Tolerant RLV Attitude Control - A Singular Perturbation Approach").
 
 Sees only :class:`~ftcstack.topics.PlantSample` (``y = [phi, theta, psi, p, q, r]`` rad, rad/s;
 ``u_measured`` = effector read-back) and returns :class:`~ftcstack.topics.PlantCommand`

@@ -1,5 +1,5 @@
-"""NDI + UDE flight-path-angle control with primary/secondary allocation (REFERENCE §001,
-Dhadekar & Talole 2018) for the longitudinal transport aircraft (vehicles/longitudinal.py
+"""NDI + UDE flight-path-angle control with primary/secondary allocation (Dhadekar &
+Talole, "Robust Fault Tolerant Longitudinal Aircraft Control", IFAC-PapersOnLine 51-1, 2018) for the longitudinal transport aircraft (vehicles/longitudinal.py
 documents y = [gamma, theta, q] rad, rad, rad/s and u = u_measured = [de, ds] rad).
 
 Per tick (``tick_hz``), from the measured sample only:
@@ -48,7 +48,7 @@ from ftcstack.topics import PlantCommand, PlantSample
 
 
 def model_coefficients(p: PlantTable | dict) -> dict[str, float]:
-    """a0..a4, be, bs (REFERENCE §001) of the nominal model, from the plant table (the same
+    """a0..a4, be, bs (Dhadekar & Talole 2018) of the nominal model, from the plant table (the same
     formulas as vehicles/longitudinal.py, which the stack may not import)."""
     g = (lambda k: float(p[k]))
     V = g("mach") * g("sound_speed_mps")

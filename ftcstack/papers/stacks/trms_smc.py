@@ -1,4 +1,5 @@
-"""Adaptive second-order sliding-mode FTC of the twin-rotor MIMO system (REFERENCE §002, ARFTC).
+"""Adaptive second-order sliding-mode FTC of the twin-rotor MIMO system (ARFTC of the adaptive
+robust FTC thesis).
 
 Sees only :class:`ftcstack.topics.PlantSample` ``y = [psi (rad), phi (rad), tau1, tau2]`` (the
 two encoders and the two rotor tachos, vehicles/trms.py) and returns ``PlantCommand`` ``u = [v1,
@@ -26,7 +27,7 @@ against the chattering ASMC); the unknown s'' terms are left to eps; the error i
 clamped while u saturates (anti-windup). The azimuth law feeds forward the main rotor's
 reaction-moment rate (M8) from the elevation's u.
 
-FTC part (``ftc=True``), REFERENCE §002 failure model u_j = K_j v_j (loss of effectiveness) or
+FTC part (``ftc=True``), the thesis' failure model u_j = K_j v_j (loss of effectiveness) or
 u_j = u_Fj (lock-in-place), written u_j = K_j v_j + u_Fj: K and u_F are estimated per rotor by
 the adaptive identifier :meth:`_identify` (a Kalman filter on the exact discrete rotor lag, small
 random walk, covariance reset on an innovation-mean change test), and the command is the law's u
@@ -320,7 +321,7 @@ class TrmsArftc:
         return float(np.clip(v, -self.u_max, self.u_max))
 
     def _identify(self, tau_meas: np.ndarray) -> np.ndarray:
-        """Adaptive identification of the failure model u = th1 v + th2 (REFERENCE §002:
+        """Adaptive identification of the failure model u = th1 v + th2 (the thesis:
         loss of effectiveness th1 = K, th2 = 0; lock th1 = 0, th2 = u_F) on the rotor lags
         (M9), (M10): a Kalman filter on z = [tau, th1, th2] with the exact discrete lag
         tau_k+1 = a tau_k + b (th1 v_k + th2) (linear in z for the known command v_k),

@@ -1,4 +1,5 @@
-"""Active FTC of the NPS UUV steering subsystem (REFERENCE §004, Nabil et al. 2013): a six-filter
+"""Active FTC of the NPS UUV steering subsystem (Nabil, Sobaih & Abou Zalam
+2013, "Active Fault Tolerant Control of Unmanned Underwater Vehicles"): a six-filter
 Kalman bank for fault detection and isolation, effectiveness estimation, the reconfiguration
 condition (eq. (70)) and eigenstructure assignment by SVD / null space (eq. (71)-(87)).
 
@@ -36,7 +37,7 @@ Decision: detected when a group filter fires; the group is "sensors" if sen_grou
 **Estimation**: four estimators in the same bank (est_a1, est_a2, est_s1, est_s2), each the
 nominal model with one effectiveness loss as a slowly drifting state (``est_gamma_q``), reopened
 to ``fdd_gamma_p0`` at detection: an augmented-state constrained KF, the "any consistent
-estimator" REFERENCE §004 allows in place of the paper's covariance-ratio formula (eq. (58),
+estimator" the paper allows in place of the paper's covariance-ratio formula (eq. (58),
 (69)). The isolated component's estimator gives gamma_hat and, with ``ftc=True``, the state
 estimate the controller uses from the isolation on.
 
