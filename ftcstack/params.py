@@ -17,7 +17,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, ClassVar, Literal, Mapping
+from typing import Any, Callable, ClassVar, Iterable, Literal, Mapping
 
 import yaml
 
@@ -100,8 +100,10 @@ PARAMS: tuple[Param, ...] = (
     _p("GF_MAX_HOR_DIST", "REAL32", 0.0, 0.0, 10000.0, "m", "Largest distance from home (0 = no limit)"),
     _p("GF_MAX_VER_DIST", "REAL32", 0.0, 0.0, 10000.0, "m", "Largest height above home (0 = no limit)"),
     _p("SYS_FAILURE_EN", "INT32", 0, 0, 1, "", "Enable MAV_CMD_INJECT_FAILURE (SITL fault injection)"),
-    _p("SYS_AUTOSTART", "INT32", 0, 0, 9999999, "", "Airframe id (informational, PX4 compatibility)"),
-    _p("SIM_SPEEDUP", "REAL32", 1.0, 0.01, 1000.0, "", "Real-time mode: simulated seconds per wall second"),
+    _p("SYS_AUTOSTART", "INT32", 0, 0, 9999999, "", "Airframe id (informational, PX4 compatibility)",
+       reboot_required=True),
+    _p("SIM_SPEEDUP", "REAL32", 1.0, 0.01, 1000.0, "", "Real-time mode: simulated seconds per wall second",
+       reboot_required=True),
     _p("CA_REL_MODE", "INT32", 0, 0, 2, "",
        "Reliability-aware mixer weights W_u: 0 unweighted, 1 heuristic (w_i = lambda_i / "
        "lambda_max), 2 optimal (maximise R_g at CA_REL_HORIZON)"),
@@ -154,7 +156,8 @@ PARAMS: tuple[Param, ...] = (
     _p("FD_STEP_K", "REAL32", 8.0, 3.0, 50.0, "",
        "Sensor FDD: IMU bias-step threshold (t statistic of the jump between two local fits)"),
     _p("FD_STEP_WIN", "INT32", 16, 6, 64, "",
-       "Sensor FDD: IMU step detector half-window, samples (detection delay = this many ticks)"),
+       "Sensor FDD: IMU step detector half-window, samples (detection delay = this many ticks); "
+       "sizes the detector's sample buffers", reboot_required=True),
     _p("FD_NOISE_K", "REAL32", 3.0, 1.5, 50.0, "",
        "Sensor FDD: IMU noise burst when the local-fit residual std exceeds this x data sheet"),
     _p("FD_STUCK_N", "INT32", 5, 2, 1000, "",
@@ -224,7 +227,7 @@ PARAMS: tuple[Param, ...] = (
     _p("FD_ESC_T", "REAL32", 0.06, 0.0, 5.0, "s", "Actuator FDD: ESC speed error this long = ESC fault"),
     _p("FD_ESC_DEAD_T", "REAL32", 0.2, 0.02, 5.0, "s",
        "Actuator FDD: ESC reports no current into a slowed motor commanded above idle this long = dead"),
-    # battery health monitor (ftcstack/health/battery.py; issue 5)
+    # battery health monitor (ftcstack/health/battery.py)
     _p("BAT1_CAPACITY", "REAL32", -1.0, -1.0, 100000.0, "mAh",
        "Nominal (new-pack) capacity C_0; SoH scales it. -1 = the airframe's battery.capacity_mah"),
     _p("BAT1_R_INTERNAL", "REAL32", -1.0, -1.0, 2.0, "ohm",
@@ -259,7 +262,8 @@ PARAMS: tuple[Param, ...] = (
        "Battery EKF: innovation gate (chi-square, 1 dof); a reading beyond it is not fused"),
     _p("BAT_PRED_MODE", "INT32", 0, 0, 2, "",
        "Remaining-time prediction: 0 model-based (estimated model at constant power), 1 / 2 "
-       "first / second-order SoC-trajectory fit (REFERENCE 003; model-based when R^2 < BAT_FIT_R2_MIN)"),
+       "first / second-order SoC-trajectory fit (Theilliol, Zhang, Chamseddine et al.; model-based "
+       "when R^2 < BAT_FIT_R2_MIN)"),
     _p("BAT_PRED_TAU", "REAL32", 120.0, 5.0, 3600.0, "s",
        "Averaging time constant of the flight load (power) the prediction holds"),
     _p("BAT_PRED_KSIG", "REAL32", 1.5, 0.0, 5.0, "",
@@ -274,7 +278,7 @@ PARAMS: tuple[Param, ...] = (
        "Emergency battery level (remaining fraction below this; PX4)"),
     _p("BAT_CELL_IMB", "REAL32", 0.2, 0.01, 2.0, "V",
        "Cell taps: a max - min cell spread above this for 2 s sets MAV_BATTERY_FAULT_CELL_FAIL"),
-    # battery failsafes (commander.battery_check; issue 5)
+    # battery failsafes (commander.battery_check)
     _p("COM_LOW_BAT_ACT", "INT32", 0, 0, 3, "",
        "Battery failsafe (PX4 semantics, levels from BAT_LOW/CRIT/EMERGEN_THR): 0 warn only, "
        "1 Return at critical and emergency, 2 Land at critical, 3 Return at critical, Land at "
@@ -290,7 +294,8 @@ PARAMS: tuple[Param, ...] = (
     _p("COM_BAT_DEB_S", "REAL32", 2.0, 0.0, 60.0, "s",
        "Battery failsafes: a battery level or a low remaining flight time must hold this long "
        "before it is acted on (a single current spike never triggers)"),
-    # --- fleet flocking (REFERENCE §003, ftcstack/fleet/flocking.py)
+    # --- fleet flocking (ftcstack/fleet/flocking.py; the fault-tolerant flocking of Theilliol, Zhang,
+    # Chamseddine et al., "Fault-Tolerant Control Methods Design: Applications to UAVs Testbed")
     _p("FLK_R0", "REAL32", 2.2, 0.5, 100.0, "m",
        "Flocking safety distance r0: the repulsion f(d^2) = (d^2 - r0^2)^-theta blows up at "
        "d = r0; at least two vehicle spans (r0_for_span)"),
@@ -337,6 +342,39 @@ PARAMS: tuple[Param, ...] = (
 )
 
 PARAM_BY_NAME: dict[str, Param] = {p.name: p for p in PARAMS}
+
+
+def table_for(names: Iterable[str]) -> tuple[Param, ...]:
+    """The table restricted to ``names``, in table order (MAVLink param_index order of a vehicle
+    kind). Each vehicle kind exposes only the parameters its stack reads: its composition root
+    builds its :class:`ParamStore` from ``table_for(declared_names(stage classes) + extras)``.
+    An unknown name is an error (a stage declaring a parameter the table lacks)."""
+    wanted = set(names)
+    unknown = sorted(wanted - PARAM_BY_NAME.keys())
+    if unknown:
+        raise ValueError(f"parameters not in the table: {unknown}")
+    return tuple(p for p in PARAMS if p.name in wanted)
+
+
+def declared_names(stages: Iterable[Any]) -> tuple[str, ...]:
+    """Every name in the ``PARAMS`` of ``stages`` (ParamStage classes or instances), each once,
+    in order of first declaration."""
+    seen: dict[str, None] = {}
+    for stage in stages:
+        for name in stage.PARAMS:
+            seen.setdefault(name, None)
+    return tuple(seen)
+
+
+#: what a vehicle built on one of the papers' plants reads (its MAVLink endpoint: failure
+#: injection, and the airframe id ground stations show); the papers' stacks take their settings
+#: from the plant table (configs/plants/NAME.yaml), not from parameters
+PLANT_VEHICLE_PARAMS: tuple[str, ...] = ("SYS_AUTOSTART", "SYS_FAILURE_EN")
+
+
+def plant_vehicle_table() -> tuple[Param, ...]:
+    """The parameter table of a plant vehicle (``ftcstack launch --airframe <plant>``)."""
+    return table_for(PLANT_VEHICLE_PARAMS)
 
 
 class ParamStore:
@@ -486,10 +524,40 @@ class ParamRouter:
 
 
 def markdown_table(table: tuple[Param, ...] = PARAMS) -> str:
-    """docs/PARAMETERS.md body, generated from the table."""
-    lines = ["| name | type | default | min | max | unit | description |",
-             "| --- | --- | --- | --- | --- | --- | --- |"]
+    """A markdown table of ``table`` (docs/PARAMETERS.md), generated from the declarations."""
+    lines = ["| name | type | default | min | max | unit | reboot | description |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for p in table:
+        reboot = "yes" if p.reboot_required else ""
         lines.append(f"| {p.name} | {p.type} | {p.default:g} | {p.min:g} | {p.max:g} | {p.unit} "
-                     f"| {p.description} |")
+                     f"| {reboot} | {p.description} |")
     return "\n".join(lines)
+
+
+def parameters_page() -> str:
+    """The whole of docs/PARAMETERS.md (``python -m ftcstack.params > docs/PARAMETERS.md``)."""
+    return "\n".join([
+        "# Parameters",
+        "",
+        "Generated from `ftcstack/params.py` (the one table behind the MAVLink param protocol) by "
+        "`python -m ftcstack.params > docs/PARAMETERS.md`; `tests/unit/test_params.py` checks that "
+        "this page matches it.",
+        "",
+        "A vehicle exposes only the parameters its stack reads (`table_for`): a multirotor the "
+        "ones its stages declare, a vehicle built on one of the papers' plants the few of its "
+        "MAVLink endpoint (below). *reboot* = read only when the stack is built: a PARAM_SET is "
+        "stored and takes effect after MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN or a restart.",
+        "",
+        "## All parameters",
+        "",
+        markdown_table(PARAMS),
+        "",
+        "## Plant vehicles (the papers' plants)",
+        "",
+        markdown_table(plant_vehicle_table()),
+        "",
+    ])
+
+
+if __name__ == "__main__":
+    print(parameters_page(), end="")

@@ -3,13 +3,44 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from ftcstack.params import PARAMS, ParamStore, markdown_table
+import pytest
+
+from ftcstack.params import (PARAM_BY_NAME, PARAMS, PLANT_VEHICLE_PARAMS, ParamStage, ParamStore,
+                             declared_names, markdown_table, parameters_page, table_for)
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_docs_match_the_table() -> None:
-    assert markdown_table() in (ROOT / "docs" / "PARAMETERS.md").read_text()
+    page = (ROOT / "docs" / "PARAMETERS.md").read_text()
+    assert page == parameters_page(), "regenerate: python -m ftcstack.params > docs/PARAMETERS.md"
+    assert markdown_table() in page
+    reboot_rows = [ln for ln in page.splitlines() if ln.startswith("| SYS_AUTOSTART |")]
+    assert reboot_rows and all("| yes |" in ln for ln in reboot_rows)
+
+
+def test_table_for_keeps_table_order_and_rejects_unknown_names() -> None:
+    names = ["FD_PFA", "MIS_TAKEOFF_ALT", "SYS_FAILURE_EN", "FD_PFA"]
+    t = table_for(names)
+    assert [p.name for p in t] == ["MIS_TAKEOFF_ALT", "SYS_FAILURE_EN", "FD_PFA"]
+    assert all(p is PARAM_BY_NAME[p.name] for p in t)
+    with pytest.raises(ValueError, match="NOPE"):
+        table_for(["NOPE", "FD_PFA"])
+    store = ParamStore(t)
+    assert len(store) == 3 and store.index_of["FD_PFA"] == 2 and "MPC_XY_CRUISE" not in store
+
+
+def test_declared_names_and_the_plant_vehicle_table() -> None:
+    class A(ParamStage):
+        PARAMS = ("FD_PFA", "FD_SET_T")
+
+    class B(ParamStage):
+        PARAMS = ("FD_SET_T", "MIS_TAKEOFF_ALT")
+
+    assert declared_names([A, B()]) == ("FD_PFA", "FD_SET_T", "MIS_TAKEOFF_ALT")
+    plant = table_for(PLANT_VEHICLE_PARAMS)
+    assert {p.name for p in plant} == {"SYS_AUTOSTART", "SYS_FAILURE_EN"}
+    assert len(plant) < 5 < len(PARAMS)
 
 
 def test_table_is_well_formed() -> None:
