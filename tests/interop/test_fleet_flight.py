@@ -30,7 +30,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pymavlink.dialects.v20 import common as M
 
 from gcs_tools import fleet_analysis as fa
 from ftcstack.fleet.flocking import FlockingParams, formation_radius

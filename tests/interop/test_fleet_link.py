@@ -265,7 +265,6 @@ def test_killed_process_token_vanishes_within_2_s(links, endpoint) -> None:
         _wait(lambda: 5 in a.members() or proc.poll() is not None, timeout_s=15.0)
         assert proc.poll() is None, proc.stderr.read()
         assert a.alive() == {1, 5} and a.counters["joined"] == 1
-        t0 = time.monotonic()
         os.kill(proc.pid, signal.SIGKILL)
         dt = _wait(lambda: 5 not in a.alive() and 5 not in a.members(), timeout_s=2.0)
         print(f"\nSIGKILLed member: token gone after {dt * 1e3:.1f} ms")

@@ -21,10 +21,10 @@ import yaml
 from ftcstack.params import PARAMS
 from conftest import wait_for
 
-import mavsdk  # noqa: E402  (installed by the test extra: a missing client fails, never skips)
+import mavsdk  # noqa: E402, F401  (installed by the test extra: a missing client fails, never skips)
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
-from mavsdk.plugins.action import Action, ActionError  # noqa: E402
-from mavsdk.plugins.mission import Mission, MissionError, MissionPlan  # noqa: E402
+from mavsdk.plugins.action import Action  # noqa: E402
+from mavsdk.plugins.mission import Mission, MissionPlan  # noqa: E402
 from mavsdk.plugins.mission import MissionItem as PlanItem  # noqa: E402
 from mavsdk.plugins.mission_raw import MissionItem, MissionRaw  # noqa: E402
 from mavsdk.plugins.offboard import Offboard, OffboardError, VelocityNedYaw  # noqa: E402

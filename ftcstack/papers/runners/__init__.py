@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
-import json
 from pathlib import Path
 
 #: scenario name -> "module:function" (function(seed: int, out: Path) -> dict)
