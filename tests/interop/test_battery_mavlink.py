@@ -19,7 +19,7 @@ from mavsdk.plugins.action import Action
 from mavsdk.plugins.telemetry import Telemetry
 from pymavlink import mavutil
 
-from conftest import wait_for
+from support.processes import wait_for
 from ftcstack.config import load_airframe
 from ftcstack.harness.flightlog import read_log
 from ftcstack.mavlink import telemetry

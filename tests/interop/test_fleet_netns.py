@@ -1,7 +1,7 @@
 """Two fleet members on two "machines": Linux network namespaces joined by a veth pair.
 
 Each test makes its own pair of namespaces (names, veth names and /30 from the pid, see
-tests/fleet_netns_util.py) and deletes it at teardown, after stopping every process it started
+tests/support/netns.py) and deletes it at teardown, after stopping every process it started
 there (by pid), also on failure. Zenoh runs on explicit endpoints only (no multicast scouting):
 member A listens on tcp/<A's veth address>:7447, B connects to it. Needs root (skipped
 otherwise)."""
@@ -22,7 +22,7 @@ import pytest
 
 pytest.importorskip("zenoh")
 
-from fleet_netns_util import NetnsPair, netns_supported, stop_process, wait_line  # noqa: E402
+from support.netns import NetnsPair, netns_supported, stop_process, wait_line  # noqa: E402
 
 _WHY_NOT = netns_supported()
 pytestmark = pytest.mark.skipif(_WHY_NOT is not None, reason=_WHY_NOT or "")

@@ -19,7 +19,7 @@ import pytest
 import yaml
 
 from ftcstack.params import PARAMS
-from conftest import wait_for
+from support.processes import wait_for
 
 import mavsdk  # noqa: E402, F401  (installed by the test extra: a missing client fails, never skips)
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402

@@ -20,7 +20,7 @@ import time
 
 import pytest
 
-from conftest import wait_for
+from support.processes import wait_for
 
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.plugins.action import Action  # noqa: E402
