@@ -7,6 +7,8 @@
     ``ftcstack.config`` (the declarative airframe schema it is built from);
 (c) the ground tools (``gcs_tools/``) import of ftcstack only the contract and the wire-facing
     modules (MAVLink dialect, fleet encoding and link);
+    for (b) and (c) also transitively: what those imports run, the ``__init__`` of every
+    package on the way included, stays inside the allowed set;
 (d) only the harness imports the world: a module importing ``vehicles`` lives under
     ``ftcstack/harness``, ``ftcstack/apps`` or ``ftcstack/papers/runners``;
 (e) size limits in ``ftcstack/`` and ``vehicles/``: no function longer than
@@ -199,30 +201,61 @@ def _within(name: str, allowed: frozenset[str]) -> bool:
     return any(name == a or name.startswith(a + ".") for a in allowed)
 
 
-def check_world_imports(root: Path) -> list[str]:
-    """(b) vehicles/ imports of ftcstack (or gcs_tools) only the contract."""
+def import_closure(g: Graph, start: str) -> dict[str, str]:
+    """Every first-party module importing ``start`` runs, transitively: its imports and the
+    ``__init__`` of each package on the way (``import a.b.c`` runs a and a.b first).
+    Returns module -> the module that brought it in."""
+    via: dict[str, str] = {start: ""}
+    todo = [start]
+    while todo:
+        m = todo.pop()
+        parts = m.split(".")
+        nxt = [".".join(parts[:k]) for k in range(1, len(parts))] + list(g.edges.get(m, {}))
+        for t in nxt:
+            if t in g.modules and t not in via:
+                via[t] = m
+                todo.append(t)
+    return via
+
+
+def _ancestors(names: frozenset[str]) -> frozenset[str]:
+    return frozenset(".".join(n.split(".")[:k]) for n in names for k in range(1, n.count(".") + 1))
+
+
+def _boundary(root: Path, top: str, allowed: frozenset[str], who: str) -> list[str]:
+    """Direct imports of ``top``'s modules outside ``allowed`` (and ``top``), then what they
+    pull in transitively (package ``__init__`` re-exports included) outside it."""
     g = build_graph(root)
     out = []
+    ok_packages = _ancestors(allowed)
     for mod in g.modules.values():
-        if not mod.name.startswith("vehicles"):
+        if mod.name.split(".")[0] != top:
             continue
         for tgt, line in _first_party_imports(g, mod):
-            if not tgt.startswith("vehicles") and not _within(tgt, WORLD_MAY_IMPORT):
-                out.append(f"{mod.rel}:{line}: the world imports {tgt}")
+            if tgt.split(".")[0] != top and not _within(tgt, allowed):
+                out.append(f"{mod.rel}:{line}: {who} imports {tgt}")
+        if out:
+            continue
+        via = import_closure(g, mod.name)
+        for reached in sorted(via):
+            if reached.split(".")[0] == top or _within(reached, allowed) or reached in ok_packages:
+                continue
+            chain = [reached]
+            while via[chain[-1]]:
+                chain.append(via[chain[-1]])
+            out.append(f"{mod.rel}: {who} pulls in {reached} via {' <- '.join(chain[1:])}")
     return out
+
+
+def check_world_imports(root: Path) -> list[str]:
+    """(b) vehicles/ imports of ftcstack (or gcs_tools) only the contract, also transitively."""
+    return _boundary(root, "vehicles", WORLD_MAY_IMPORT, "the world")
 
 
 def check_ground_imports(root: Path) -> list[str]:
-    """(c) gcs_tools/ imports of ftcstack only the contract and the wire-facing modules."""
-    g = build_graph(root)
-    out = []
-    for mod in g.modules.values():
-        if not mod.name.startswith("gcs_tools"):
-            continue
-        for tgt, line in _first_party_imports(g, mod):
-            if not tgt.startswith("gcs_tools") and not _within(tgt, GROUND_MAY_IMPORT):
-                out.append(f"{mod.rel}:{line}: a ground tool imports {tgt}")
-    return out
+    """(c) gcs_tools/ imports of ftcstack only the contract and the wire-facing modules, also
+    transitively (a package ``__init__`` on the way must not pull in the stack)."""
+    return _boundary(root, "gcs_tools", GROUND_MAY_IMPORT, "a ground tool")
 
 
 def check_only_harness_imports_world(root: Path) -> list[str]:
@@ -347,6 +380,20 @@ def test_self_ground_boundary(tmp_path: Path) -> None:
     })
     found = check_ground_imports(root)
     assert len(found) == 2 and "ftcstack.fleet.member" in found[0] and "ftcstack.autopilot" in found[1], found
+
+
+def test_self_ground_boundary_through_a_package_init(tmp_path: Path) -> None:
+    root = _tree(tmp_path, {
+        "ftcstack/fleet/__init__.py": "from ftcstack.fleet.member import Member\n",   # re-export
+        "ftcstack/fleet/encoding.py": "", "ftcstack/fleet/member.py": "import ftcstack.commander\n",
+        "ftcstack/commander.py": "", "ftcstack/topics.py": "",
+        "gcs_tools/tool.py": "from ftcstack.fleet.encoding import decode\nimport ftcstack.topics\n",
+    })
+    found = check_ground_imports(root)
+    assert len(found) == 2, found
+    assert any("pulls in ftcstack.fleet.member via ftcstack.fleet <- ftcstack.fleet.encoding" in f
+               for f in found), found
+    assert any("pulls in ftcstack.commander via ftcstack.fleet.member" in f for f in found), found
 
 
 def test_self_only_harness_imports_world(tmp_path: Path) -> None:
