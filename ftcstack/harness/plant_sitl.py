@@ -28,7 +28,7 @@ from ftcstack.config import load_plant_table
 from ftcstack.harness.failure_injection import ACTUATOR_FAILURES
 from ftcstack.harness.flightlog import FlightLog
 from ftcstack.harness.sitl import SitlVehicle
-from ftcstack.params import ParamStore
+from ftcstack.params import ParamStore, plant_vehicle_table
 from ftcstack.topics import PlantCommand, PlantSample
 from vehicles.faults import FaultSpec
 
@@ -130,7 +130,9 @@ class PlantSitlVehicle(SitlVehicle):
         self.failure_where = f" on {spec.name}"
         self.table = load_plant_table(spec.name)
         plant = _load(spec.plant)(self.table, seed=seed, exact=exact_plant)
-        autopilot = PlantAutopilot(spec, self.table, params if params is not None else ParamStore())
+        if params is None:
+            params = ParamStore(plant_vehicle_table())
+        autopilot = PlantAutopilot(spec, self.table, params)
         self._truth_keys = sorted(plant.truth())
         self._status_keys = self._numeric_status_keys(plant, autopilot)
         cols = [("t_s", "s", "simulated time since boot"), ("armed", "bool", "closed loop on")]

@@ -1,6 +1,6 @@
-"""The papers' own plants as MAVLink vehicles (issue 7: "each of the four can be launched
+"""The papers' own plants as MAVLink vehicles: each of the four can be launched
 (`ftcstack launch --airframe ...`), connected to with MAVProxy and MAVSDK telemetry, and a fault
-injected over MAVLink"). One launched process per plant (real time x4, two links), MAVProxy on
+injected over MAVLink. One launched process per plant (real time x4, two links), MAVProxy on
 one and MAVSDK-Python 4.x (ctypes) on the other, at the same time."""
 
 from __future__ import annotations
