@@ -39,7 +39,7 @@ from ftcstack.health.battery import BatteryMonitor
 from ftcstack.health.reliability import ReliabilityMonitor
 from ftcstack.params import ParamStore
 from ftcstack.topics import (ActuatorCommand, ActuatorSetpoint, AllocatorStatus, AttainableSet,
-                             AttitudeSetpoint, BatteryHealth,
+                             AttitudeSetpoint, AttitudeTracking, BatteryHealth,
                              FaultReport, LandedState, NavState, RateSetpoint,
                              ReliabilityReport, SensorFrame,
                              StateEstimate, TaskTiming,
@@ -109,7 +109,9 @@ class MultirotorAutopilot:
         #: its weights
         self.effectiveness = np.ones(self.n_actuators)
         self.weights = np.ones(self.n_actuators)
-        self.fdd = FaultDetection.from_airframe(airframe, self.params, self.allocator)
+        self.fdd = FaultDetection.from_airframe(airframe, self.params)
+        #: the attitude loop's tracking state of the last tick (for the FDD's T_min)
+        self.attitude_tracking: AttitudeTracking | None = None
         self.fault_report: FaultReport | None = None
         #: the post-fault attainable set (small LPs, recomputed only when the effectiveness in
         #: use changes): yaw given up, thrust/tilt limits, the commander's reaction
@@ -214,11 +216,12 @@ class MultirotorAutopilot:
         """FDD on what the stack knows: this frame, the estimate, and last tick's commands."""
         assert self.frame is not None
         in_air = self._flying and not self.commander.ground_contact
-        report = self.fdd.step(now_us, self.frame, self.estimate, self.estimator,
+        report = self.fdd.step(now_us, self.frame, self.estimate, self.estimator.health(),
                                self.actuator_sp, self.command, self.virtual_cmd,
-                               self.allocator_status, in_air)
+                               self.allocator_status, self.attitude_tracking, in_air)
+        self.estimator.apply_requests(report.estimator_requests)
         self.fault_report = report
-        self.commander.set_position_lost(now_us, self.fdd.sensors.gps_lost)
+        self.commander.set_position_lost(now_us, report.gps_lost)
         e_new = report.effectiveness_accepted
         changed = bool((e_new != self.effectiveness).any())
         dm = None
@@ -268,7 +271,7 @@ class MultirotorAutopilot:
         al = self.allocator
         al.direction_policy = int(p["CA_DIR_POLICY"])
         al.direction_axes = (0, 1, 2) if p["FD_SAT_AXES"] else (0, 1)
-        al.direction_weights = self.fdd.saturation.direction_weights
+        al.direction_weights = report.direction_weights
         self.commander.dftc_check(now_us, report.min_time_s)
 
     def _update_attainable(self, now_us: int) -> None:
@@ -394,10 +397,11 @@ class MultirotorAutopilot:
     def _run_attitude(self, now_us: int) -> None:
         if self.attitude_sp is None or self.estimate is None:
             self.rate_sp = None
-            self.fdd.saturation.set_tracking(None, None)
+            self.attitude_tracking = None
             return
         self.rate_sp = self.attitude.step(now_us, self.estimate, self.attitude_sp)
-        self.fdd.saturation.set_tracking(self.attitude.error_frd_rad, self.estimate.rate_frd_rad_s)
+        self.attitude_tracking = AttitudeTracking(
+            now_us, np.asarray(self.attitude.error_frd_rad, dtype=float), self.estimate.rate_frd_rad_s)
 
     def _run_rate(self, now_us: int) -> None:
         if self.rate_sp is None or self.estimate is None:

@@ -369,7 +369,8 @@ class ControlAllocator:
         tol_u, tol_v = self.tol_u, self.tol_v
         status = AllocatorStatus(
             now_us, achieved, unallocated, u >= u_max - tol_u, u <= u_min + tol_u,
-            unallocated > tol_v, unallocated < -tol_v, ok, self.fallback_count, iterations)
+            unallocated > tol_v, unallocated < -tol_v, ok, self.fallback_count, iterations,
+            b_effective=self._b_eff.copy(), u_min=u_min, u_max=u_max)
         return ActuatorSetpoint(now_us, u), status
 
     def _shape_direction(self, v: np.ndarray, u_min: np.ndarray,

@@ -59,14 +59,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Iterable
 
 import numpy as np
 from scipy.special import chdtri, erfc
 
 from ftcstack.estimation.geo import LocalFrame
 from ftcstack.frames import isa_altitude_m, isa_height_per_pa
-from ftcstack.topics import GpsSample, ImuSample, SensorFrame, StateEstimate
+from ftcstack.topics import EstimatorRequest, GpsSample, ImuSample, SensorFrame, StateEstimate
 
 if TYPE_CHECKING:
     from ftcstack.config import AirframeConfig
@@ -453,6 +453,22 @@ class AttitudePositionEkf:
                     P[:, i] *= k
         self._condition()
         self.bias_resets += 1
+
+    def apply_requests(self, requests: Iterable[EstimatorRequest]) -> None:
+        """Apply the FDD's requests in order: ``exclude`` / ``include`` a sensor from fusion
+        (:meth:`exclude`), ``reset_bias`` of the gyro or accelerometer (:meth:`reset_bias`)."""
+        for r in requests:
+            if r.kind == "exclude":
+                self.exclude(r.sensor, True)
+            elif r.kind == "include":
+                self.exclude(r.sensor, False)
+            elif r.kind == "reset_bias":
+                if r.att_std_rad is None:
+                    self.reset_bias(r.sensor, r.bias_frd, r.std)
+                else:
+                    self.reset_bias(r.sensor, r.bias_frd, r.std, att_std_rad=r.att_std_rad)
+            else:
+                raise ValueError(f"apply_requests: unknown request kind {r.kind!r}")
 
     def health(self) -> EkfHealth:
         """Snapshot of the innovation test ratios and counters."""

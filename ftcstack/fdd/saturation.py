@@ -43,9 +43,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import ClassVar, Mapping
 
 import daqp
 import numpy as np
+
+from ftcstack.config import AirframeConfig
+from ftcstack.params import ParamStage
+from ftcstack.topics import AllocatorStatus, AttitudeTracking, VirtualCommand
 
 #: torque rows of v = [Mx, My, Mz, T] for FD_SAT_AXES 0 (roll/pitch) and 1 (roll/pitch/yaw)
 SAT_AXES: tuple[tuple[int, ...], ...] = ((0, 1), (0, 1, 2))
@@ -236,19 +241,34 @@ def cutback_gain(a_eff: float, k_min: float = 0.0) -> float:
     return k if k > k_min else k_min
 
 
-class SaturationMonitor:
-    """a(t), a_eff, K_eff and T_min each tick from the stack's own last virtual demand, the
-    mixer's current B_eff and bounds (read from the allocator) and, for T_min, the attitude
-    tracking error and body rate (:meth:`set_tracking`, fed by the autopilot).
+@dataclass(frozen=True, slots=True)
+class SaturationSettings:
+    """What :meth:`SaturationMonitor.configure` derives from the FD_SAT_* / MC_DFTC_KMIN
+    parameters."""
 
-    Publishes ``direction_weights`` (per torque axis, for the mixer's minimum-time policy).
-    Parameters are read from ``params`` at each step (so they can change in flight)."""
+    window_s: float      #: FD_SAT_WIN, the moving window T of a_eff
+    r: float             #: FD_SAT_R, kappa(a) = a^r
+    a_max: float         #: FD_SAT_AMAX, cap of a(t)
+    div: int             #: FD_SAT_DIV, a(t) every this many ticks
+    axes_mode: int       #: FD_SAT_AXES: 0 roll/pitch, 1 roll/pitch/yaw
+    at_thrust: bool      #: FD_SAT_THR: attainable torque at the commanded thrust
+    k_min: float         #: MC_DFTC_KMIN, floor of K_eff
+
+
+class SaturationMonitor(ParamStage):
+    """a(t), a_eff, K_eff and T_min each tick from the stack's own last virtual demand, the
+    mixer's B_eff and bounds of its last step (the :class:`AllocatorStatus` fields
+    ``b_effective``, ``u_min``, ``u_max``) and, for T_min, the attitude tracking error and body
+    rate of the last attitude step (:class:`AttitudeTracking`).
+
+    Publishes ``direction_weights`` (per torque axis, for the mixer's minimum-time policy)."""
+
+    PARAMS: ClassVar[tuple[str, ...]] = ("FD_SAT_WIN", "FD_SAT_R", "FD_SAT_AMAX", "FD_SAT_DIV",
+                                         "FD_SAT_AXES", "FD_SAT_THR", "MC_DFTC_KMIN")
 
     def __init__(self, n_a: int, inertia_kg_m2: Sequence[float], tick_hz: float,
-                 params=None, allocator=None) -> None:  # noqa: ANN001
+                 params: Mapping[str, float]) -> None:
         self.n_a = int(n_a)
-        self.params = params
-        self.allocator = allocator
         self.inertia = np.asarray(inertia_kg_m2, dtype=float)
         if self.inertia.shape != (3,) or not np.all(self.inertia > 0.0):
             raise ValueError(f"inertia_kg_m2 must be 3 positive numbers, got {inertia_kg_m2}")
@@ -269,27 +289,24 @@ class SaturationMonitor:
         #: per-axis weights of the torque command for the minimum-time direction (CA_DIR_POLICY 2)
         self.direction_weights = np.ones(3)
         self.state = SaturationState(0.0, 0.0, 1.0, math.nan)
-        self._cfg: dict[str, float] = {}
-        self._refresh()
-        if params is not None and hasattr(params, "on_change"):
-            params.on_change(self._refresh)
+        self.configure(params)
 
     @classmethod
-    def from_airframe(cls, airframe, params, allocator) -> "SaturationMonitor":  # noqa: ANN001
+    def from_airframe(cls, airframe: AirframeConfig, params: Mapping[str, float]) -> "SaturationMonitor":
         return cls(len(airframe.rotors), airframe.inertia_kg_m2, airframe.sensors.imu.rate_hz,
-                   params, allocator)
+                   params)
 
     # ------------------------------------------------------------------ parameters
-    _NAMES = ("FD_SAT_WIN", "FD_SAT_R", "FD_SAT_AMAX", "FD_SAT_DIV", "FD_SAT_AXES", "FD_SAT_THR",
-              "MC_DFTC_KMIN")
-
-    def _refresh(self, *_changed) -> None:  # noqa: ANN002
-        """Cache the parameters (re-read when any parameter changes)."""
-        p = self.params
-        self._cfg = {n: float(p[n]) for n in self._NAMES if p is not None and n in p}
-
-    def _p(self, name: str, default: float) -> float:
-        return self._cfg.get(name, default)
+    def configure(self, params: Mapping[str, float]) -> None:
+        """Settings from the parameters; a new window T or exponent r restarts a_eff's window."""
+        self.settings = s = SaturationSettings(
+            window_s=float(params["FD_SAT_WIN"]), r=float(params["FD_SAT_R"]),
+            a_max=float(params["FD_SAT_AMAX"]), div=max(1, int(float(params["FD_SAT_DIV"]))),
+            axes_mode=1 if float(params["FD_SAT_AXES"]) >= 1.0 else 0,
+            at_thrust=float(params["FD_SAT_THR"]) >= 1.0, k_min=float(params["MC_DFTC_KMIN"]))
+        w = self._window
+        if w is None or w.window_s != s.window_s or w.r != s.r:
+            self._window = EffectiveDepth(s.window_s, self.dt_s, s.r)
 
     def attainable(self, axes_mode: int, at_thrust: bool = False) -> AttainableTorque:
         """The LP for FD_SAT_AXES ``axes_mode`` (0 roll/pitch, 1 roll/pitch/yaw) and FD_SAT_THR
@@ -300,14 +317,13 @@ class SaturationMonitor:
             lp = self._lp[key] = AttainableTorque(self.n_a, SAT_AXES[axes_mode], bool(at_thrust))
         return lp
 
-    def set_tracking(self, error_frd_rad: Sequence[float] | None,
-                     rate_frd_rad_s: Sequence[float] | None) -> None:
-        """The attitude controller's error (rad, FRD) and the body rate (rad/s) of this tick."""
-        if error_frd_rad is None or rate_frd_rad_s is None:
+    def _track(self, tracking: AttitudeTracking | None) -> None:
+        """The attitude loop's error (rad, FRD) and body rate (rad/s) of its last step."""
+        if tracking is None or tracking.error_frd_rad is None or tracking.rate_frd_rad_s is None:
             self._err = self._rate = None
             return
-        self._err = np.asarray(error_frd_rad, dtype=float)
-        self._rate = np.asarray(rate_frd_rad_s, dtype=float)
+        self._err = np.asarray(tracking.error_frd_rad, dtype=float)
+        self._rate = np.asarray(tracking.rate_frd_rad_s, dtype=float)
 
     def reset(self) -> None:
         if self._window is not None:
@@ -317,55 +333,49 @@ class SaturationMonitor:
         self.min_time_s = math.nan
 
     # ------------------------------------------------------------------ per tick
-    def _bounds(self):  # noqa: ANN202
-        al = self.allocator
-        bounds = getattr(al, "last_bounds", None) if al is not None else None
-        if bounds is None:
-            return None
-        return al.b_effective, bounds[0], bounds[1]
-
-    def step(self, now_us: int, virtual_cmd, allocator_status) -> SaturationState:  # noqa: ANN001
-        """One tick on the last virtual demand and allocator status (None = not flying)."""
-        cfg = self._cfg
-        window_s = cfg.get("FD_SAT_WIN", 3.0)
-        r = cfg.get("FD_SAT_R", 2.0)
+    def step(self, now_us: int, virtual_cmd: VirtualCommand | None,
+             allocator_status: AllocatorStatus | None,
+             tracking: AttitudeTracking | None = None) -> SaturationState:
+        """One tick on the last virtual demand, the last allocator status (None = not flying)
+        and the last attitude tracking state (None = the attitude loop did not run)."""
+        self._track(tracking)
+        cfg = self.settings
         w = self._window
-        if w is None or w.window_s != window_s or w.r != r:
-            w = self._window = EffectiveDepth(window_s, self.dt_s, r)
         dt = self.dt_s
         if self._last_us is not None and now_us > self._last_us:
             dt = min((now_us - self._last_us) * 1e-6, 0.1)
         self._last_us = now_us
         tick = self._tick
         self._tick = tick + 1
-        mode = 1 if cfg.get("FD_SAT_AXES", 0.0) >= 1.0 else 0
+        mode = cfg.axes_mode
         flying = virtual_cmd is not None and allocator_status is not None
-        geo = self._bounds() if flying else None
+        geo = None
+        if flying and allocator_status.b_effective is not None:
+            geo = (allocator_status.b_effective, allocator_status.u_min, allocator_status.u_max)
         if geo is None:
             self.depth = 0.0
             self.min_time_s = math.nan
         else:
-            div = max(1, int(cfg.get("FD_SAT_DIV", 2.0)))
-            if tick % div == 0:
+            if tick % cfg.div == 0:
                 self.depth = self._depth(geo, virtual_cmd.v, mode)
             if tick % self._tmin_div == 0:
                 self.min_time_s = self._min_time(geo, virtual_cmd.v, mode)
         self.depth_eff = w.update(self.depth, dt)
-        self.gain = cutback_gain(self.depth_eff, cfg.get("MC_DFTC_KMIN", 0.2))
+        self.gain = cutback_gain(self.depth_eff, cfg.k_min)
         self.state = SaturationState(self.depth, self.depth_eff, self.gain, self.min_time_s)
         return self.state
 
     def _depth(self, geo, v: np.ndarray, mode: int) -> float:  # noqa: ANN001
         """a = |tau_c| / s*(tau_c direction), capped at FD_SAT_AMAX."""
         b_eff, u_min, u_max = geo
-        a_max = self._p("FD_SAT_AMAX", 10.0)
+        a_max = self.settings.a_max
         tau = v[:len(SAT_AXES[mode])]                       # rows (0, 1) or (0, 1, 2)
         norm = math.sqrt(float(tau.dot(tau)))               # = np.linalg.norm(tau)
         if not math.isfinite(norm):
             return a_max
         if norm < 1e-9:
             return 0.0
-        s = self.attainable(mode, self._p("FD_SAT_THR", 0.0) >= 1.0).max_torque_nm(b_eff, u_min, u_max, tau / norm, float(v[THRUST_ROW]))
+        s = self.attainable(mode, self.settings.at_thrust).max_torque_nm(b_eff, u_min, u_max, tau / norm, float(v[THRUST_ROW]))
         if s <= norm / a_max:
             return a_max
         return norm / s
@@ -390,7 +400,7 @@ class SaturationMonitor:
         b_eff, u_min, u_max = geo
         j = self.inertia[axes]
         thrust = float(v[THRUST_ROW])
-        lp = self.attainable(mode, self._p("FD_SAT_THR", 0.0) >= 1.0)
+        lp = self.attainable(mode, self.settings.at_thrust)
         tau_c = v[axes]
         cands = [j * e]
         if float(np.linalg.norm(tau_c)) > 1e-9:

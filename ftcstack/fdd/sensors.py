@@ -54,12 +54,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar, Mapping
 
 import numpy as np
 
 from ftcstack.config import AirframeConfig
-from ftcstack.params import ParamStore
-from ftcstack.topics import SensorFrame, StateEstimate
+from ftcstack.estimation.ekf import EkfHealth
+from ftcstack.params import ParamStage
+from ftcstack.topics import EstimatorRequest, SensorFrame, StateEstimate
 
 #: sensor names, in report order
 SENSORS: tuple[str, ...] = ("gyro", "accel", "gps", "baro", "mag")
@@ -230,42 +232,49 @@ class _StepEvent:
         self.lockout = 0
 
 
-class SensorFdd:
+@dataclass(frozen=True, slots=True)
+class SensorFddSettings:
+    """What :meth:`SensorFdd.configure` derives from the FD_SNS_* / FD_* sensor parameters and
+    the airframe's IMU figures (per-sample noise std = density x sqrt(rate))."""
+
+    dt_s: float
+    gyro_sigma_rad_s: float
+    accel_sigma_m_s2: float
+    gyro_bias_init_rad_s: float
+    accel_bias_init_m_s2: float
+    step_k: float                    #: FD_STEP_K
+    step_half_window: int            #: FD_STEP_WIN
+    noise_k2: float                  #: FD_NOISE_K^2
+    stuck_n: int                     #: FD_STUCK_N
+    gps_timeout_us: int              #: FD_GPS_TOUT
+    sensor_timeout_us: int           #: FD_SNS_TOUT
+    act: bool                        #: FD_SNS_ACT
+    set_us: tuple[int, ...]          #: per channel: FD_SNS_SET_T, 0 or FD_INNOV_SET_T
+    clr_us: int                      #: FD_SNS_CLR_T
+
+
+class SensorFdd(ParamStage):
     """Sensor residuals, debounce, isolation, exclusion/compensation (see module doc)."""
+
+    PARAMS: ClassVar[tuple[str, ...]] = (
+        "FD_SNS_SET_T", "FD_SNS_CLR_T", "FD_INNOV_SET_T", "FD_STEP_K", "FD_STEP_WIN",
+        "FD_NOISE_K", "FD_STUCK_N", "FD_GPS_TOUT", "FD_SNS_TOUT", "FD_SNS_ACT")
 
     #: IMU step and noise tests only above this estimated height over the origin (the takeoff
     #: point; no distance sensor): touchdown and ground contact make real jumps
     GROUND_M = 1.0
 
-    def __init__(self, *, imu_rate_hz: float, gyro_sigma_rad_s: float, accel_sigma_m_s2: float,
-                 gyro_bias_init_rad_s: float, accel_bias_init_m_s2: float,
-                 set_time_s: float = 0.05, clear_time_s: float = 3.0, innov_set_time_s: float = 1.0,
-                 step_k: float = 8.0, step_half_window: int = 16, noise_k: float = 3.0,
-                 stuck_n: int = 5, gps_timeout_s: float = 0.5, sensor_timeout_s: float = 0.3,
-                 act: bool = True) -> None:
-        if not (imu_rate_hz > 0 and gyro_sigma_rad_s > 0 and accel_sigma_m_s2 > 0):
+    def __init__(self, airframe: AirframeConfig, params: Mapping[str, float]) -> None:
+        imu = airframe.sensors.imu
+        if not (imu.rate_hz > 0 and imu.gyro_noise_rad_s_sqrt_hz > 0
+                and imu.accel_noise_m_s2_sqrt_hz > 0):
             raise ValueError("SensorFdd: imu rate and IMU noise figures must be > 0")
+        self.airframe = airframe
         self.events: list[str] = []
-        self.dt_s = 1.0 / imu_rate_hz
-        self.gyro_bias_init_rad_s = float(gyro_bias_init_rad_s)
-        self.accel_bias_init_m_s2 = float(accel_bias_init_m_s2)
-        self.step_k = float(step_k)
-        self.noise_k2 = float(noise_k) ** 2
-        self.stuck_n = int(stuck_n)
-        self.gps_timeout_us = int(gps_timeout_s * 1e6)
-        self.sensor_timeout_us = int(sensor_timeout_s * 1e6)
-        self.act = bool(act)
-        # the body-z specific force is the collective thrust: it changes as fast as the motors
-        # (a thrust step through the motor lag is not smooth enough over a few ticks to be told
-        # from a bias step), so the accelerometer's z axis is not step-tested (an accel z bias
-        # shows in the baro and GPS height innovations together: the 'inertial' residual)
-        self.imu = ImuStepMonitor(step_half_window, np.array([gyro_sigma_rad_s] * 3
-                                                             + [accel_sigma_m_s2] * 3), self.dt_s,
-                                  tested=(True, True, True, True, True, False))
+        #: requests to the estimator made this tick (bias resets, exclusions), in order
+        self.requests: list[EstimatorRequest] = []
+        self.imu: ImuStepMonitor | None = None
         n_ch = len(CHANNELS)
-        cls_set = {"raw": set_time_s, "event": 0.0, "innov": innov_set_time_s}
-        self._set_us = [int(cls_set[c] * 1e6) for _, _, c in CHANNELS]
-        self._clr_us = int(clear_time_s * 1e6)
         self._prev_raw: set[int] = set()
         self._rise_us = [0] * n_ch
         self._fall_us = [0] * n_ch
@@ -282,41 +291,60 @@ class SensorFdd:
         self.last = SensorDiagnosis(False, False, ())
         #: the latest bias step estimates (FRD), for logs and tests
         self.last_step: dict[str, np.ndarray] = {}
+        self.configure(params)
 
     @classmethod
-    def from_airframe(cls, airframe: AirframeConfig, params: ParamStore) -> "SensorFdd":
+    def from_airframe(cls, airframe: AirframeConfig, params: Mapping[str, float]) -> "SensorFdd":
         """Noise figures from the airframe's ``sensors`` block, thresholds from the FD_ params."""
-        imu = airframe.sensors.imu
+        return cls(airframe, params)
+
+    def configure(self, params: Mapping[str, float]) -> None:
+        """Settings from the parameters; a new FD_STEP_WIN rebuilds the step detector (its
+        window restarts)."""
+        imu = self.airframe.sensors.imu
         root_rate = math.sqrt(imu.rate_hz)
         p = params
-        return cls(imu_rate_hz=imu.rate_hz,
-                   gyro_sigma_rad_s=imu.gyro_noise_rad_s_sqrt_hz * root_rate,
-                   accel_sigma_m_s2=imu.accel_noise_m_s2_sqrt_hz * root_rate,
-                   gyro_bias_init_rad_s=imu.gyro_bias_init_rad_s,
-                   accel_bias_init_m_s2=imu.accel_bias_init_m_s2,
-                   set_time_s=p["FD_SNS_SET_T"], clear_time_s=p["FD_SNS_CLR_T"],
-                   innov_set_time_s=p["FD_INNOV_SET_T"], step_k=p["FD_STEP_K"],
-                   step_half_window=int(p["FD_STEP_WIN"]), noise_k=p["FD_NOISE_K"],
-                   stuck_n=int(p["FD_STUCK_N"]), gps_timeout_s=p["FD_GPS_TOUT"],
-                   sensor_timeout_s=p["FD_SNS_TOUT"], act=bool(p["FD_SNS_ACT"]))
+        cls_set = {"raw": p["FD_SNS_SET_T"], "event": 0.0, "innov": p["FD_INNOV_SET_T"]}
+        self.settings = s = SensorFddSettings(
+            dt_s=1.0 / imu.rate_hz,
+            gyro_sigma_rad_s=imu.gyro_noise_rad_s_sqrt_hz * root_rate,
+            accel_sigma_m_s2=imu.accel_noise_m_s2_sqrt_hz * root_rate,
+            gyro_bias_init_rad_s=float(imu.gyro_bias_init_rad_s),
+            accel_bias_init_m_s2=float(imu.accel_bias_init_m_s2),
+            step_k=float(p["FD_STEP_K"]), step_half_window=int(p["FD_STEP_WIN"]),
+            noise_k2=float(p["FD_NOISE_K"]) ** 2, stuck_n=int(p["FD_STUCK_N"]),
+            gps_timeout_us=int(p["FD_GPS_TOUT"] * 1e6),
+            sensor_timeout_us=int(p["FD_SNS_TOUT"] * 1e6), act=bool(p["FD_SNS_ACT"]),
+            set_us=tuple(int(cls_set[c] * 1e6) for _, _, c in CHANNELS),
+            clr_us=int(p["FD_SNS_CLR_T"] * 1e6))
+        if self.imu is None or self.imu.n != s.step_half_window:
+            # the body-z specific force is the collective thrust: it changes as fast as the
+            # motors (a thrust step through the motor lag is not smooth enough over a few ticks
+            # to be told from a bias step), so the accelerometer's z axis is not step-tested (an
+            # accel z bias shows in the baro and GPS height innovations together: 'inertial')
+            self.imu = ImuStepMonitor(s.step_half_window,
+                                      np.array([s.gyro_sigma_rad_s] * 3 + [s.accel_sigma_m_s2] * 3),
+                                      s.dt_s, tested=(True, True, True, True, True, False))
 
     # ------------------------------------------------------------------ the stage
-    def step(self, now_us: int, frame: SensorFrame, est: StateEstimate | None, ekf,  # noqa: ANN001
-             in_air: bool) -> SensorDiagnosis:
-        """One tick: residuals from ``frame`` and the EKF's health, debounce, act, report."""
+    def step(self, now_us: int, frame: SensorFrame, est: StateEstimate | None,
+             ekf_health: EkfHealth | None, in_air: bool) -> SensorDiagnosis:
+        """One tick: residuals from ``frame`` and the EKF's health (None = no estimator: nothing
+        is requested of it), debounce, act (``requests``), report."""
+        self.requests.clear()
         raw: set[int] = set()
-        self._imu_residuals(now_us, frame, est, ekf, in_air, raw)
+        self._imu_residuals(now_us, frame, est, ekf_health, in_air, raw)
         # innovations only in the air above GROUND_M: on the ground the contact forces hold the
         # vehicle while the EKF still dead-reckons (measured: its velocity drifts ~0.6 m/s^2
         # after touchdown until the GPS gate fails, a false "gps inconsistent")
         airborne = in_air and est is not None and -float(est.pos_ned_m[2]) > self.GROUND_M
-        self._aiding_residuals(now_us, frame, ekf, raw, airborne)
+        self._aiding_residuals(now_us, frame, ekf_health, raw, airborne)
         changed = self._debounce(now_us, raw)
-        return self._diagnose(now_us, ekf, changed)
+        return self._diagnose(now_us, ekf_health, changed)
 
     # ------------------------------------------------------------------ IMU
-    def _imu_residuals(self, now_us: int, frame: SensorFrame, est: StateEstimate | None, ekf,  # noqa: ANN001
-                       in_air: bool, raw: set[int]) -> None:
+    def _imu_residuals(self, now_us: int, frame: SensorFrame, est: StateEstimate | None,
+                       ekf_health: EkfHealth | None, in_air: bool, raw: set[int]) -> None:
         g = frame.imu.gyro_frd_rad_s
         a = frame.imu.accel_frd_m_s2
         gt = tuple(g.tolist())
@@ -332,7 +360,7 @@ class SensorFdd:
         st["gyro"] = st["gyro"] + 1 if (g_ok and prev is not None and gt == prev[0]) else 0
         st["accel"] = st["accel"] + 1 if (a_ok and prev is not None and at == prev[1]) else 0
         self._prev_imu = (gt, at)
-        n_stuck = self.stuck_n - 1                             # n identical = n - 1 repeats
+        n_stuck = self.settings.stuck_n - 1                             # n identical = n - 1 repeats
         if st["gyro"] >= n_stuck:
             raw.add(_IDX["gyro_stuck"])
         if st["accel"] >= n_stuck:
@@ -346,12 +374,12 @@ class SensorFdd:
         # ground contact and touchdown make real jumps: test only in the air, above GROUND_M
         in_air = in_air and est is not None and -float(est.pos_ned_m[2]) > self.GROUND_M
         nr = mon.noise_ratio2
-        noisy = (in_air and nr[0] > self.noise_k2, in_air and nr[1] > self.noise_k2)
+        noisy = (in_air and nr[0] > self.settings.noise_k2, in_air and nr[1] > self.settings.noise_k2)
         if noisy[0]:
             raw.add(_IDX["gyro_noise"])
         if noisy[1]:
             raw.add(_IDX["accel_noise"])
-        k_thr = self.step_k
+        k_thr = self.settings.step_k
         for k, name in ((0, "gyro"), (1, "accel")):
             ev = self._steps[k]
             if ev.lockout > 0:
@@ -373,41 +401,47 @@ class SensorFdd:
                                       for di, zi in zip(d, z)])
             elif ev.best_d is not None:                        # peak passed: commit
                 raw.add(_IDX[f"{name}_step"])
-                self._on_step(name, ev.best_d, ev.best_z, est, ekf)
+                self._on_step(name, ev.best_d, ev.best_z, est, ekf_health is not None)
                 ev.best_d = None
                 ev.lockout = mon.length
 
-    def _on_step(self, name: str, d: np.ndarray, z: float, est: StateEstimate, ekf) -> None:  # noqa: ANN001
+    def _on_step(self, name: str, d: np.ndarray, z: float, est: StateEstimate,
+                 has_estimator: bool) -> None:
+        """A bias step of ``d`` committed: with FD_SNS_ACT, request the estimator's bias
+        re-estimate at b + d (1-sigma 0.3 |d|, not below the data sheet's initial bias)."""
         self.last_step[name] = d.copy()
         size = float(np.linalg.norm(d))
         unit = "rad/s" if name == "gyro" else "m/s^2"
         axes = "".join(ax for ax, v in zip("xyz", d) if v != 0.0)
-        if not (self.act and ekf is not None and hasattr(ekf, "reset_bias")):
+        s = self.settings
+        if not (s.act and has_estimator):
             self.events.append(f"{name}: bias step {size:.3f} {unit} ({axes}) detected")
             return
         if name == "gyro":
             bias = est.gyro_bias_rad_s + d
-            std = max(0.3 * size, self.gyro_bias_init_rad_s)
-            delay_s = (self.imu.n + 1) * self.dt_s
-            ekf.reset_bias("gyro", bias, std, att_std_rad=2.0 * size * delay_s)
+            std = max(0.3 * size, s.gyro_bias_init_rad_s)
+            delay_s = (self.imu.n + 1) * s.dt_s
+            self.requests.append(EstimatorRequest("reset_bias", "gyro", bias, std,
+                                                  att_std_rad=2.0 * size * delay_s))
         else:
             bias = est.accel_bias_m_s2 + d
-            ekf.reset_bias("accel", bias, max(0.3 * size, self.accel_bias_init_m_s2))
+            self.requests.append(EstimatorRequest("reset_bias", "accel", bias,
+                                                  max(0.3 * size, s.accel_bias_init_m_s2)))
         self.events.append(f"{name}: fault detected, bias step {size:.3f} {unit} ({axes}), "
                            f"bias re-estimated")
 
     # ------------------------------------------------------------------ GPS, baro, mag
-    def _aiding_residuals(self, now_us: int, frame: SensorFrame, ekf, raw: set[int],  # noqa: ANN001
-                          airborne: bool = True) -> None:
+    def _aiding_residuals(self, now_us: int, frame: SensorFrame, ekf: EkfHealth | None,
+                          raw: set[int], airborne: bool = True) -> None:
         gps = frame.gps
         if gps is not None and gps.fix_type >= 3 and math.isfinite(gps.lat_deg) \
                 and math.isfinite(gps.lon_deg) and math.isfinite(gps.alt_amsl_m):
             self._last_gps_us = now_us
-        gps_fresh = self._last_gps_us is not None and now_us - self._last_gps_us <= self.gps_timeout_us
+        gps_fresh = self._last_gps_us is not None and now_us - self._last_gps_us <= self.settings.gps_timeout_us
         if self._last_gps_us is not None and not gps_fresh:
             raw.add(_IDX["gps_lost"])
 
-        tout = self.sensor_timeout_us
+        tout = self.settings.sensor_timeout_us
         st = self._stuck
         if frame.baro is not None and math.isfinite(frame.baro.pressure_pa):
             p = frame.baro.pressure_pa
@@ -417,7 +451,7 @@ class SensorFdd:
         baro_fresh = self._last_baro_us is not None and now_us - self._last_baro_us <= tout
         if self._last_baro_us is not None and not baro_fresh:
             raw.add(_IDX["baro_dropout"])
-        if st["baro"] >= self.stuck_n - 1:
+        if st["baro"] >= self.settings.stuck_n - 1:
             raw.add(_IDX["baro_stuck"])
         if frame.mag is not None:
             m = tuple(frame.mag.field_frd_gauss.tolist())
@@ -429,13 +463,12 @@ class SensorFdd:
         mag_fresh = self._last_mag_us is not None and now_us - self._last_mag_us <= tout
         if self._last_mag_us is not None and not mag_fresh:
             raw.add(_IDX["mag_dropout"])
-        if st["mag"] >= self.stuck_n - 1:
+        if st["mag"] >= self.settings.stuck_n - 1:
             raw.add(_IDX["mag_stuck"])
 
         # innovation signatures (EKF gates): one aiding sensor alone = that sensor; several =
         # the common element, the inertial prediction (not isolated)
-        if not airborne or ekf is None or not (getattr(ekf, "aligned", False)
-                                               and getattr(ekf, "origin_set", False)):
+        if not airborne or ekf is None or not (ekf.aligned and ekf.origin_set):
             return
         gps_bad = gps_fresh and (ekf.gps_hpos_test_ratio > 1.0 or ekf.gps_vel_test_ratio > 1.0)
         baro_bad = baro_fresh and _IDX["baro_stuck"] not in raw and ekf.baro_test_ratio > 1.0
@@ -456,6 +489,7 @@ class SensorFdd:
         time. Only channels raw now, raw last tick or set are visited. True if any changed."""
         changed = False
         rise, fall, act = self._rise_us, self._fall_us, self._active
+        set_us, clr_us = self.settings.set_us, self.settings.clr_us
         prev = self._prev_raw
         for i in raw | prev | act:
             r = i in raw
@@ -463,16 +497,16 @@ class SensorFdd:
                 rise[i] = now_us
             elif not r and i in prev:
                 fall[i] = now_us
-            if r and i not in act and now_us - rise[i] >= self._set_us[i]:
+            if r and i not in act and now_us - rise[i] >= set_us[i]:
                 act.add(i)
                 changed = True
-            elif not r and i in act and now_us - fall[i] >= self._clr_us:
+            elif not r and i in act and now_us - fall[i] >= clr_us:
                 act.discard(i)
                 changed = True
         self._prev_raw = raw
         return changed
 
-    def _diagnose(self, now_us: int, ekf, changed: bool) -> SensorDiagnosis:  # noqa: ANN001
+    def _diagnose(self, now_us: int, ekf: EkfHealth | None, changed: bool) -> SensorDiagnosis:
         if not changed:
             return self.last
         channels = tuple(CHANNELS[i][0] for i in sorted(self._active))
@@ -485,16 +519,16 @@ class SensorFdd:
             if c not in channels:
                 self._announce(c, False)
         excluded: set[str] = set()
-        if self.act:
+        if self.settings.act:
             for sensor, chans in _EXCLUDING.items():
                 if any(c in channels for c in chans):
                     excluded.add(sensor)
-            if ekf is not None and hasattr(ekf, "exclude") and excluded != self._excluded:
+            if ekf is not None and excluded != self._excluded:
                 for s in sorted(excluded - self._excluded):
-                    ekf.exclude(s, True)
+                    self.requests.append(EstimatorRequest("exclude", s))
                     self.events.append(f"{s}: excluded from fusion")
                 for s in sorted(self._excluded - excluded):
-                    ekf.exclude(s, False)
+                    self.requests.append(EstimatorRequest("include", s))
                     self.events.append(f"{s}: fusion resumed")
             self._excluded = excluded
         group = bool(channels)
