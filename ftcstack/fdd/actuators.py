@@ -145,9 +145,13 @@ class ActuatorFdd(ResidualGenerator, HypothesisBank, EffectivenessTracker, EscEv
 
     # ------------------------------------------------------------------ setup
     def configure(self, params: Mapping[str, float]) -> None:
-        """Settings from the FD_* parameters and the airframe (the filter state is kept)."""
+        """Settings from the FD_* parameters and the airframe. The filter state is kept, except
+        that switching FD_ACT_EN restarts it (off reports healthy; on starts from boot)."""
+        old = self.settings
         self.settings = actuator_settings(params, self.airframe)
         self._use_tick(self.settings.tick)
+        if old is not None and old.enabled != self.settings.enabled:
+            self.reset()
 
     def _use_tick(self, coef: TickCoefficients) -> None:
         self.coef = coef

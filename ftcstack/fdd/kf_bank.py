@@ -1,4 +1,6 @@
-"""A bank of linear Kalman filters, batched over the filters (REFERENCE §004, Nabil et al. 2013).
+"""A bank of linear Kalman filters, batched over the filters (after Nabil, Sobaih & Abou Zalam,
+"Active Fault Tolerant Control of Unmanned Underwater Vehicles", Int. J. Automation and Power
+Engineering 2(3), 2013).
 
 Each filter k of the bank runs its own linear model on the same measurements
 
@@ -6,7 +8,7 @@ Each filter k of the bank runs its own linear model on the same measurements
     z(t)     = H_k(t) x_k(t) + c_k(t) + v_k,  v_k ~ N(0, R_k)
 
 so that each filter encodes one hypothesis (no fault, actuator group, actuator j, sensor group,
-sensor i: the included columns of B / rows of C of §004, with the fault magnitudes gamma as
+sensor i: the included columns of B / rows of C of Nabil et al., with the fault magnitudes gamma as
 augmented states). Structured residuals follow: the innovation nu_k = z - H_k x_k^- - c_k and its
 normalised statistic (NIS) ``nis_k = nu_k^T S_k^-1 nu_k``, S_k = H_k P_k^- H_k^T + R_k, is
 chi-square with dim(z) degrees of freedom when hypothesis k holds, and grows when it does not.

@@ -1,5 +1,6 @@
 """Depth of saturation, effective depth, DFTC cutback gain and the minimum-time indicator
-(REFERENCE §000, direct fault-tolerant control by bandwidth cutback, Zhu et al.).
+(direct fault-tolerant control by bandwidth cutback: Zhu, Lawrence, Fisher, Shtessel, Hodel & Lu,
+"Direct Fault Tolerant RLV Attitude Control - A Singular Perturbation Approach", AIAA GNC 2002).
 
 No fault identification here: the loss of authority is *inferred from saturation*.
 

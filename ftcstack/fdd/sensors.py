@@ -1,7 +1,8 @@
-"""Sensor FDD: detect, isolate and exclude or compensate sensor faults (REFERENCE §004 adapted).
+"""Sensor FDD: detect, isolate and exclude or compensate sensor faults.
 
-§004 isolates faults with a bank of filters whose structured residuals each see some faults and
-not others: a group filter says "something in the sensor group", per-unit filters say which.
+Adapted from Nabil, Sobaih & Abou Zalam, "Active Fault Tolerant Control of Unmanned Underwater
+Vehicles", Int. J. Automation and Power Engineering 2(3), 2013, which isolates faults with a
+bank of filters whose structured residuals each see some faults and not others: a group filter says "something in the sensor group", per-unit filters say which.
 A multirotor has one instance of each sensor, so the bank here is built from the redundancy the
 stack really has, one residual family per sensor plus the EKF as the group filter:
 
@@ -31,23 +32,25 @@ extrapolated to the middle (a fixed linear combination ``d = w . y``). Its t sta
 quadratics cannot follow raises ``q`` and so cannot pass for a step (measured on the square
 flight: max z 5.5; a 0.05 rad/s gyro step gives z ~ 13 at N = 16). A step is declared at the
 peak of z above FD_STEP_K, i.e. N + 1 ticks after it happened (68 ms at 250 Hz), and its size
-``d`` is the bias-change estimate: the EKF's bias is re-estimated (set to b + d, its covariance
-re-opened, :meth:`AttitudePositionEkf.reset_bias`) and the filter refines it. The same ``q``,
-The noise-level (burst) residual is the third difference of each axis (blind to any quadratic
+``d`` is the bias-change estimate: the FDD requests the EKF's bias re-estimate (set to b + d,
+its covariance re-opened: an ``EstimatorRequest("reset_bias", ...)`` the loop applies with
+``AttitudePositionEkf.apply_requests``) and the filter refines it. The noise-level (burst) residual is the third difference of each axis (blind to any quadratic
 over 4 samples, std sqrt(20) sigma for white noise), mean square over 0.5 s against the data
 sheet's. Both only in the air and above 1 m (touchdown and ground contact make jumps); the
 innovation residuals too (on the ground the EKF dead-reckons against the contact forces: its
 velocity drifted ~0.6 m/s^2 after touchdown until the GPS gate failed, a false GPS fault).
 
-Innovation residuals come from the EKF's gates (``*_test_ratio`` = d^2 / gate). A single
+Innovation residuals come from the EKF's gates (``*_test_ratio`` = d^2 / gate, the
+:class:`EkfHealth` topic). A single
 aiding sensor's fault moves its own innovation only; an inertial error moves several at once
 (the IMU predicts all of them): isolation by that signature. Baro and mag faults found on their
-own data (dropout, stuck, innovation) exclude the sensor from fusion (``ekf.exclude``) until
-the fault clears; GPS needs no exclusion (no data when lost; the EKF's gate rejects bad fixes).
+own data (dropout, stuck, innovation) exclude the sensor from fusion (an ``"exclude"`` request;
+``"include"`` when the fault clears); GPS needs no exclusion (no data when lost; the EKF's gate rejects bad fixes).
 
 Debounce per residual: raw > threshold for the set time sets it, quiet for FD_SNS_CLR_T clears
 it. A sensor is isolated while any of its residuals is set; ``group_fault`` = any residual set.
-No truth, no clock reads: the frame, the estimate and the EKF's health only.
+No truth, no clock reads: the frame, the estimate and the EKF's health only. Without an
+estimator (``ekf_health`` None) nothing is requested: a bias step is only reported.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""DFTC by bandwidth cutback (REFERENCE §000, issue 4 items 2d and 5): saturation depth a(t),
+"""DFTC by bandwidth cutback (Zhu, Lawrence, Fisher, Shtessel, Hodel & Lu, "Direct Fault Tolerant
+RLV Attitude Control - A Singular Perturbation Approach", AIAA GNC 2002): saturation depth a(t),
 effective depth a_eff, cutback gain K_eff, the minimum-time indicator T_min and its abort, and
 the mixer's direction policies. Unit tests on made-up inputs, then closed loop (lockstep,
 seeded): an X8 whose front-right coaxial pair (motors 1 and 5) is at 10 % effectiveness, known
@@ -22,8 +23,8 @@ from ftcstack.fdd.saturation import (AttainableTorque, EffectiveDepth, Saturatio
                                      bang_bang_time_s, cutback_gain)
 from ftcstack.params import ParamStore
 from ftcstack.harness.sitl import SitlVehicle
-from ftcstack.topics import (AttitudeSetpoint, LandedState, NavState, StateEstimate,
-                             VirtualCommand)
+from ftcstack.topics import (AllocatorStatus, AttitudeSetpoint, LandedState, NavState,
+                             StateEstimate, VirtualCommand)
 from vehicles.base import ActuatorFault, ActuatorFaultKind, WindConfig, WorldConfig
 
 # ----------------------------------------------------------------------------- made-up inputs
@@ -36,15 +37,14 @@ B_TOY = np.array([[1.0, -1.0, 0.0, 0.0],
 U0, U1 = np.zeros(4), np.ones(4)
 
 
-class _ToyAllocator:
-    """What the monitor reads of the allocator: B_eff and the last bounds."""
-
-    b_effective = B_TOY
-    last_bounds = (U0, U1)
+#: what the monitor reads of the allocator's status: B_eff and the bounds of its last step
+_TOY_STATUS = AllocatorStatus(0, np.zeros(4), np.zeros(4), np.zeros(4, bool), np.zeros(4, bool),
+                              np.zeros(4, bool), np.zeros(4, bool), True, 0,
+                              b_effective=B_TOY, u_min=U0, u_max=U1)
 
 
 def _monitor(params: ParamStore | None = None) -> SaturationMonitor:
-    return SaturationMonitor(4, (0.01, 0.01, 0.02), 250.0, params or ParamStore(), _ToyAllocator())
+    return SaturationMonitor(4, (0.01, 0.01, 0.02), 250.0, params or ParamStore())
 
 
 def _cmd(mx: float, my: float, t: float = 2.0) -> VirtualCommand:
@@ -93,13 +93,13 @@ def test_depth_window_and_cutback_gain_on_made_up_inputs() -> None:
     n = int(round(win * 250.0))
     # a torque twice the attainable one along its direction: a = 2 for a full window
     for k in range(n):
-        st = mon.step(k * 4000, _cmd(2.0, 0.0), object())
+        st = mon.step(k * 4000, _cmd(2.0, 0.0), _TOY_STATUS)
     assert st.depth == pytest.approx(2.0, rel=1e-6)
     assert st.depth_eff == pytest.approx(2.0 ** r, rel=1e-6)
     assert st.cutback_gain == pytest.approx(2.0 ** -r, rel=1e-6)
     # attainable (a = 0.5) for half a window: half of the window still holds 2^r
     for k in range(n, n + n // 2):
-        st = mon.step(k * 4000, _cmd(0.5 / math.sqrt(2.0), 0.5 / math.sqrt(2.0)), object())
+        st = mon.step(k * 4000, _cmd(0.5 / math.sqrt(2.0), 0.5 / math.sqrt(2.0)), _TOY_STATUS)
     assert st.depth == pytest.approx(0.5 / math.sqrt(2.0), rel=1e-6)   # |tau| 0.5 of sqrt(2)
     assert st.depth_eff == pytest.approx(0.5 * 2.0 ** r + 0.5 * st.depth ** r, rel=1e-6)
     # not flying (no demand): a = 0; a full window later nothing is left and K_eff = 1

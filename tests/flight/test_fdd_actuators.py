@@ -189,8 +189,8 @@ def _recorded_x8_motor1_off():
 
 
 def _clone(f: ActuatorFdd) -> ActuatorFdd:
-    """A copy of the FDD's state (sharing the parameter store and the airframe)."""
-    return copy.deepcopy(f, {id(f.params): f.params, id(f.airframe): f.airframe})
+    """A copy of the FDD's state (sharing the airframe)."""
+    return copy.deepcopy(f, {id(f.airframe): f.airframe})
 
 
 def _same_diagnosis(a, b) -> bool:  # noqa: ANN001

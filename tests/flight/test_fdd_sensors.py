@@ -1,8 +1,8 @@
 """Sensor FDD (ftcstack/fdd/sensors.py): detect, isolate, exclude or compensate sensor faults.
 
 Unit level on made-up SensorFrames (white noise at the data-sheet figures), then closed-loop
-lockstep flights with faults injected on the world side (``SitlVehicle.inject``). Acceptance
-(issue 4): a 0.05 rad/s gyro bias step (one axis and all axes) in hover is isolated to "gyro"
+lockstep flights with faults injected on the world side (``SitlVehicle.inject``). Acceptance:
+a 0.05 rad/s gyro bias step (one axis and all axes) in hover is isolated to "gyro"
 and nothing else, the EKF's bias re-converges and the vehicle keeps flying; GPS loss is isolated
 within ~1 s of the last fix, the commander warns, holds altitude and heading, lands on timeout,
 and resumes position control when GPS returns first; baro stuck and mag off are isolated and
@@ -18,7 +18,7 @@ import pytest
 
 from ftcstack.config import load_airframe
 from ftcstack.estimation import AttitudePositionEkf
-from ftcstack.fdd.sensors import SensorFdd
+from ftcstack.fdd.sensors import ImuStepMonitor, SensorFdd
 from ftcstack.params import ParamStore
 from ftcstack.harness.sitl import ScriptedPilot, SitlVehicle, square_mission
 from ftcstack.topics import (BaroSample, GpsSample, ImuSample, LandedState, MagSample, NavState,
@@ -111,8 +111,7 @@ def test_unit_gps_loss_baro_stuck_mag_off_noise_burst() -> None:
 
 def test_unit_bad_construction_is_a_clear_error() -> None:
     with pytest.raises(ValueError, match="half-window"):
-        SensorFdd(imu_rate_hz=250.0, gyro_sigma_rad_s=0.004, accel_sigma_m_s2=0.03,
-                  gyro_bias_init_rad_s=0.005, accel_bias_init_m_s2=0.05, step_half_window=2)
+        ImuStepMonitor(2, np.full(6, 0.01), 0.004)
     ekf = AttitudePositionEkf.from_config(AIRFRAME)
     with pytest.raises(ValueError, match="unknown sensor"):
         ekf.exclude("lidar")

@@ -1,5 +1,6 @@
-"""The Kalman-filter bank (ftcstack.fdd.kf_bank) on the NPS UUV steering model of REFERENCE §004
-(Nabil et al. 2013): fault gamma = 0.75 on actuator 2 (stern rudder) at sample k = 50.
+"""The Kalman-filter bank (ftcstack.fdd.kf_bank) on the NPS UUV steering model of Nabil, Sobaih &
+Abou Zalam, "Active Fault Tolerant Control of Unmanned Underwater Vehicles", Int. J. Automation
+and Power Engineering 2(3), 2013: fault gamma = 0.75 on actuator 2 (stern rudder) at sample k = 50.
 
 Bank (7 filters, states padded to [v, r, psi, gamma_a | gamma_s ...]): no-fault; actuator group
 (gamma_a1, gamma_a2 as augmented states: x+ = A x + B u - B diag(u) gamma_a); actuator 1;
