@@ -59,6 +59,8 @@ THRUST_ROW = 3
 #: errors below this (rad) and rates below E_TOL * 10 / s count as "at the target" for T_min
 E_TOL_RAD = 0.01
 T_MIN_RATE_HZ = 25.0
+#: (B_eff, u_min, u_max) of the allocator's last step
+_Geometry = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 @dataclass(frozen=True, slots=True)
@@ -350,7 +352,7 @@ class SaturationMonitor(ParamStage):
         self._tick = tick + 1
         mode = cfg.axes_mode
         flying = virtual_cmd is not None and allocator_status is not None
-        geo = None
+        geo: _Geometry | None = None
         if flying and allocator_status.b_effective is not None:
             geo = (allocator_status.b_effective, allocator_status.u_min, allocator_status.u_max)
         if geo is None:
@@ -366,7 +368,7 @@ class SaturationMonitor(ParamStage):
         self.state = SaturationState(self.depth, self.depth_eff, self.gain, self.min_time_s)
         return self.state
 
-    def _depth(self, geo, v: np.ndarray, mode: int) -> float:  # noqa: ANN001
+    def _depth(self, geo: _Geometry, v: np.ndarray, mode: int) -> float:
         """a = |tau_c| / s*(tau_c direction), capped at FD_SAT_AMAX."""
         b_eff, u_min, u_max = geo
         a_max = self.settings.a_max
@@ -381,7 +383,7 @@ class SaturationMonitor(ParamStage):
             return a_max
         return norm / s
 
-    def _min_time(self, geo, v: np.ndarray, mode: int) -> float:  # noqa: ANN001
+    def _min_time(self, geo: _Geometry, v: np.ndarray, mode: int) -> float:
         """T_min over the candidate directions (see the module docstring); also sets
         ``direction_weights`` to the best candidate's."""
         e, wr = self._err, self._rate
