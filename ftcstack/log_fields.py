@@ -1,8 +1,11 @@
-"""The log declarations of the topics (``LOG_FIELDS`` of :mod:`ftcstack.topics`): which fields
-of a topic the flight log holds, their units and descriptions, and how to read them; one
-topic = one ULog message format, one :class:`LogField` = one typed field (docs/LOG_FORMAT.md).
+"""The log declarations of the topics: for each logged topic of :mod:`ftcstack.topics`, the
+fields the flight log holds, their units and descriptions, and how to read them
+(:data:`TOPIC_LOG_FIELDS`, by topic class); one topic = one ULog message format, one
+:class:`LogField` = one typed field (docs/LOG_FORMAT.md).
 
-A leaf module (``ftcstack.topics`` imports it): the tuples name topic attributes as strings.
+The declarations sit beside the topics rather than in their class bodies: ``ftcstack.topics``
+stays the world's and the ground tools' whole contract (it imports nothing of the stack) and
+under the size limit.
 """
 
 from __future__ import annotations
@@ -10,12 +13,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ftcstack.topics import (ActuatorCommand, ActuatorSetpoint, AllocatorStatus, AttitudeSetpoint,
+                             BatteryHealth, FaultReport, RateSetpoint, ReliabilityReport,
+                             StateEstimate, TrajectorySetpoint, VehicleStatus, VirtualCommand)
+
 
 @dataclass(frozen=True, slots=True)
 class LogField:
-    """One logged field of a topic. A topic's ``LOG_FIELDS`` are its ULog message format (the
-    topic = a format, a field = a typed field, ``ulog_type[size]`` for an array), and the flight
-    log's columns ``<prefix>.<name>`` (docs/LOG_FORMAT.md).
+    """One logged field of a topic. A topic's fields (:data:`TOPIC_LOG_FIELDS`) are its ULog
+    message format (the topic = a format, a field = a typed field, ``ulog_type[size]`` for an
+    array), and the flight log's columns ``<prefix>.<name>`` (docs/LOG_FORMAT.md).
 
     * ``name`` / ``description``: with ``size`` > 1, ``{}`` in them is the element's label
       (``labels[k]``, else its 1-based number);
@@ -24,8 +31,10 @@ class LogField:
       array, 0 one per actuator (the first ``n_act``);
     * ``member``: each element is 1.0 when its label (``labels``), or with no labels its
       0-based index, is in the attribute (a tuple of names / indices), else 0.0;
-    * ``missing``: the value logged while the topic is absent (and for elements an array
-      attribute does not have); ``ulog_type``: the field's ULog type.
+    * ``missing``: the value logged while the topic is absent (and for an array attribute
+      shorter than the field); ``ulog_type``: the field's ULog type;
+    * ``convert``: "" the value as read, "euler" the ZYX Euler angles of a quaternion attribute
+      (``ftcstack.frames.to_euler``; a derived field).
     """
 
     name: str
@@ -38,6 +47,7 @@ class LogField:
     member: bool = False
     missing: float = math.nan
     ulog_type: str = "double"
+    convert: str = ""
 
     def count(self, n_act: int) -> int:
         """Number of log columns (elements) of the field for ``n_act`` actuators."""
@@ -67,12 +77,12 @@ FAULT_REPORT_SENSORS: tuple[str, ...] = ("gyro", "accel", "gps", "baro", "mag", 
 _V_AXES = ("mx_nm", "my_nm", "mz_nm")
 
 
-#: ActuatorCommand.LOG_FIELDS
+#: the log fields of ActuatorCommand
 ACTUATOR_COMMAND: tuple[LogField, ...] = (
     LogField("duty{}", "1", "ESC duty command of motor {} (NaN = stopped)", "command", 0),
 )
 
-#: StateEstimate.LOG_FIELDS
+#: the log fields of StateEstimate
 STATE_ESTIMATE: tuple[LogField, ...] = (
     _xyz("pos_{}_m", "m", "EKF estimate: position NED rel. home", "pos_ned_m", NED),
     _xyz("vel_{}_m_s", "m/s", "EKF estimate: velocity NED", "vel_ned_m_s", NED),
@@ -82,42 +92,43 @@ STATE_ESTIMATE: tuple[LogField, ...] = (
     LogField("valid", "bool", "estimate valid", "valid", missing=0.0, ulog_type="bool"),
 )
 
-#: TrajectorySetpoint.LOG_FIELDS
+#: the log fields of TrajectorySetpoint
 TRAJECTORY_SETPOINT: tuple[LogField, ...] = (
     _xyz("pos_{}_m", "m", "trajectory setpoint position (NaN = free)", "pos_ned_m", NED),
     _xyz("vel_{}_m_s", "m/s", "trajectory setpoint velocity", "vel_ned_m_s", NED),
     LogField("yaw_rad", "rad", "yaw setpoint", "yaw_rad"),
 )
 
-#: AttitudeSetpoint.LOG_FIELDS
+#: the log fields of AttitudeSetpoint
 ATTITUDE_SETPOINT: tuple[LogField, ...] = (
-    _xyz("att_{}_rad", "rad", "attitude setpoint (Euler ZYX)", "euler_rad", RPY),
+    LogField("att_{}_rad", "rad", "attitude setpoint (Euler ZYX)", "q_frd_to_ned", 3, labels=RPY,
+             convert="euler"),
     LogField("thrust_n", "N", "collective thrust setpoint", "thrust_n"),
 )
 
-#: RateSetpoint.LOG_FIELDS
+#: the log fields of RateSetpoint
 RATE_SETPOINT: tuple[LogField, ...] = (
     _xyz("rate_{}_rad_s", "rad/s", "body-rate setpoint", "rate_frd_rad_s", FRD),
 )
 
-#: VirtualCommand.LOG_FIELDS
+#: the log fields of VirtualCommand
 VIRTUAL_COMMAND: tuple[LogField, ...] = (
     LogField("demand_{}", "nm", "virtual command demanded", "v", 3, labels=_V_AXES),
     LogField("demand_t_n", "n", "virtual command demanded", "v", start=3),
 )
 
-#: ActuatorSetpoint.LOG_FIELDS
+#: the log fields of ActuatorSetpoint
 ACTUATOR_SETPOINT: tuple[LogField, ...] = (
     LogField("thrust{}_n", "N", "allocated thrust of rotor {}", "effort", 0),
 )
 
-#: AllocatorStatus.LOG_FIELDS
+#: the log fields of AllocatorStatus
 ALLOCATOR_STATUS: tuple[LogField, ...] = (
     LogField("achieved_{}", "nm", "virtual command allocated (B u)", "achieved", 3, labels=_V_AXES),
     LogField("achieved_t_n", "n", "virtual command allocated (B u)", "achieved", start=3),
 )
 
-#: FaultReport.LOG_FIELDS
+#: the log fields of FaultReport
 FAULT_REPORT: tuple[LogField, ...] = (
     LogField("detected", "bool", "FDD: a fault is flagged (debounced)", "detected", ulog_type="bool"),
     LogField("actuator_group", "bool", "FDD: the actuator-group filter fires", "actuator_group_fault",
@@ -140,7 +151,7 @@ FAULT_REPORT: tuple[LogField, ...] = (
     LogField("min_time_s", "s", "FDD: minimum-time indicator T_min", "min_time_s"),
 )
 
-#: BatteryHealth.LOG_FIELDS
+#: the log fields of BatteryHealth
 BATTERY_HEALTH: tuple[LogField, ...] = (
     LogField("soc", "1", "battery monitor: EKF state of charge", "soc"),
     LogField("soc_std", "1", "battery monitor: 1-sigma of the SoC", "soc_std"),
@@ -164,7 +175,7 @@ BATTERY_HEALTH: tuple[LogField, ...] = (
              ulog_type="uint16"),
 )
 
-#: ReliabilityReport.LOG_FIELDS
+#: the log fields of ReliabilityReport
 RELIABILITY_REPORT: tuple[LogField, ...] = (
     LogField("motor{}_R", "1", "reliability R_i of motor {}", "reliability", 0),
     LogField("R_g", "1", "system reliability R_g (reliability block diagram)", "system_reliability"),
@@ -173,10 +184,26 @@ RELIABILITY_REPORT: tuple[LogField, ...] = (
     LogField("motor{}_weight", "1", "mixer weight W_u of motor {}", "weights", 0),
 )
 
-#: VehicleStatus.LOG_FIELDS
+#: the log fields of VehicleStatus
 VEHICLE_STATUS: tuple[LogField, ...] = (
     LogField("armed", "bool", "armed", "armed", ulog_type="bool"),
     LogField("nav_state", "enum", "NavState (PX4 main << 8 | sub)", "nav_state", ulog_type="uint16"),
     LogField("landed_state", "enum", "MAV_LANDED_STATE", "landed_state", ulog_type="uint8"),
     LogField("mission_seq", "1", "current mission item (-1 none)", "mission_seq", ulog_type="int32"),
 )
+
+#: every logged topic's fields, by topic class
+TOPIC_LOG_FIELDS: dict[type, tuple[LogField, ...]] = {
+    ActuatorCommand: ACTUATOR_COMMAND,
+    StateEstimate: STATE_ESTIMATE,
+    TrajectorySetpoint: TRAJECTORY_SETPOINT,
+    AttitudeSetpoint: ATTITUDE_SETPOINT,
+    RateSetpoint: RATE_SETPOINT,
+    VirtualCommand: VIRTUAL_COMMAND,
+    ActuatorSetpoint: ACTUATOR_SETPOINT,
+    AllocatorStatus: ALLOCATOR_STATUS,
+    FaultReport: FAULT_REPORT,
+    BatteryHealth: BATTERY_HEALTH,
+    ReliabilityReport: RELIABILITY_REPORT,
+    VehicleStatus: VEHICLE_STATUS,
+}

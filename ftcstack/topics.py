@@ -19,14 +19,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import ClassVar
 
 import math
 
 import numpy as np
-
-from ftcstack import log_fields
-from ftcstack.log_fields import LogField
 
 # --------------------------------------------------------------------------- declarations
 
@@ -148,8 +144,6 @@ class ActuatorCommand:
     timestamp_us: int
     command: np.ndarray  # (n_actuators,)
 
-    LOG_FIELDS: ClassVar[tuple[LogField, ...]] = log_fields.ACTUATOR_COMMAND
-
 
 # --------------------------------------------------------------------------- stack internal
 
@@ -172,8 +166,6 @@ class StateEstimate:
     euler_rad: np.ndarray           # (3,) roll, pitch, yaw (ZYX), for logs and telemetry
     valid: bool                     # False until the filter has aligned and has a position fix
 
-    LOG_FIELDS: ClassVar[tuple[LogField, ...]] = log_fields.STATE_ESTIMATE
-
 
 @dataclass(frozen=True, slots=True)
 class TrajectorySetpoint:
@@ -187,8 +179,6 @@ class TrajectorySetpoint:
     yaw_rad: float                   # NaN = hold current yaw
     yaw_rate_rad_s: float            # NaN = 0
 
-    LOG_FIELDS: ClassVar[tuple[LogField, ...]] = log_fields.TRAJECTORY_SETPOINT
-
 
 @dataclass(frozen=True, slots=True)
 class AttitudeSetpoint:
@@ -199,14 +189,6 @@ class AttitudeSetpoint:
     yaw_rate_ff_rad_s: float
     thrust_n: float
 
-    LOG_FIELDS: ClassVar[tuple[LogField, ...]] = log_fields.ATTITUDE_SETPOINT
-
-    @property
-    def euler_rad(self) -> tuple[float, float, float]:
-        """ZYX Euler angles of ``q_frd_to_ned`` (for the log; not a field)."""
-        from ftcstack.frames import to_euler     # topics stays a leaf module for the world
-        return to_euler(self.q_frd_to_ned)
-
 
 @dataclass(frozen=True, slots=True)
 class RateSetpoint:
@@ -215,8 +197,6 @@ class RateSetpoint:
     timestamp_us: int
     rate_frd_rad_s: np.ndarray       # (3,)
     thrust_n: float
-
-    LOG_FIELDS: ClassVar[tuple[LogField, ...]] = log_fields.RATE_SETPOINT
 
 
 @dataclass(frozen=True, slots=True)
@@ -229,8 +209,6 @@ class VirtualCommand:
     v: np.ndarray
     axes: tuple[str, ...] = ("roll_nm", "pitch_nm", "yaw_nm", "thrust_n")
 
-    LOG_FIELDS: ClassVar[tuple[LogField, ...]] = log_fields.VIRTUAL_COMMAND
-
 
 @dataclass(frozen=True, slots=True)
 class ActuatorSetpoint:
@@ -238,8 +216,6 @@ class ActuatorSetpoint:
 
     timestamp_us: int
     effort: np.ndarray               # (n_actuators,)
-
-    LOG_FIELDS: ClassVar[tuple[LogField, ...]] = log_fields.ACTUATOR_SETPOINT
 
 
 @dataclass(frozen=True, slots=True)
@@ -266,8 +242,6 @@ class AllocatorStatus:
     b_effective: np.ndarray | None = None
     u_min: np.ndarray | None = None
     u_max: np.ndarray | None = None
-
-    LOG_FIELDS: ClassVar[tuple[LogField, ...]] = log_fields.ALLOCATOR_STATUS
 
 
 @dataclass(frozen=True, slots=True)
@@ -337,8 +311,6 @@ class FaultReport:
     direction_weights: np.ndarray | None = None
     #: the GPS is isolated as lost (for the commander's position-loss failsafe)
     gps_lost: bool = False
-
-    LOG_FIELDS: ClassVar[tuple[LogField, ...]] = log_fields.FAULT_REPORT
 
 
 @dataclass(frozen=True, slots=True)
@@ -416,8 +388,6 @@ class BatteryHealth:
     warning: int                # MAV_BATTERY_CHARGE_STATE-like level: 0 ok, 1 low, 2 critical, 3 emergency
     fault_bitmask: int          # MAV_BATTERY_FAULT bits the monitor sees (e.g. cell imbalance)
 
-    LOG_FIELDS: ClassVar[tuple[LogField, ...]] = log_fields.BATTERY_HEALTH
-
 
 @dataclass(frozen=True, slots=True)
 class ReliabilityReport:
@@ -436,8 +406,6 @@ class ReliabilityReport:
     horizon_s: float
     horizon_reliability: float           # R_g(horizon_s)
     weights: np.ndarray                  # (n_a,) W_u diagonal
-
-    LOG_FIELDS: ClassVar[tuple[LogField, ...]] = log_fields.RELIABILITY_REPORT
 
 
 @dataclass(frozen=True, slots=True)
@@ -529,8 +497,6 @@ class VehicleStatus:
     takeoff_time_us: int             # -1 = not flown yet
     prearm_ok: bool                  # arming checks pass now
     prearm_reason: str               # "" when prearm_ok
-
-    LOG_FIELDS: ClassVar[tuple[LogField, ...]] = log_fields.VEHICLE_STATUS
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,5 +1,6 @@
 """The multirotor flight log's layout, written once: which topic (or world truth) fills which
-columns, in order, from the topics' own ``LOG_FIELDS`` (:class:`ftcstack.topics.LogField`).
+columns, in order, from the topics' log declarations
+(:data:`ftcstack.log_fields.TOPIC_LOG_FIELDS`).
 
 A block is (column prefix, fields, source): the source is the topic the SITL wiring reads this
 tick (None = absent: the block's columns get each field's ``missing`` value). The plant's truth
@@ -18,7 +19,9 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ftcstack.log_fields import FAULT_REPORT_SENSORS, FRD, NED, RPY, LogField
+from ftcstack.frames import to_euler
+from ftcstack.log_fields import (FAULT_REPORT_SENSORS, FRD, NED, RPY, TOPIC_LOG_FIELDS,
+                                 LogField)
 from ftcstack.topics import (ActuatorCommand, ActuatorSetpoint,
                              AllocatorStatus, AttitudeSetpoint, BatteryHealth, FaultReport,
                              RateSetpoint, ReliabilityReport, StateEstimate, TrajectorySetpoint,
@@ -86,21 +89,21 @@ def _allocated(ap: Any, topic: Any) -> Any:
 LOG_LAYOUT: tuple[tuple[str, tuple[LogField, ...], Source], ...] = (
     ("", TIME_FIELDS, lambda sim, ap, tr: sim),
     ("truth", TRUTH_KINEMATICS, lambda sim, ap, tr: tr),
-    ("est", StateEstimate.LOG_FIELDS, lambda sim, ap, tr: ap.estimate),
+    ("est", TOPIC_LOG_FIELDS[StateEstimate], lambda sim, ap, tr: ap.estimate),
     ("truth", TRUTH_PLANT, lambda sim, ap, tr: tr),
-    ("sp", TrajectorySetpoint.LOG_FIELDS, lambda sim, ap, tr: ap.trajectory_sp),
-    ("sp", AttitudeSetpoint.LOG_FIELDS, lambda sim, ap, tr: ap.attitude_sp),
-    ("sp", RateSetpoint.LOG_FIELDS, lambda sim, ap, tr: ap.rate_sp),
-    ("v", VirtualCommand.LOG_FIELDS, lambda sim, ap, tr: ap.virtual_cmd),
-    ("v", AllocatorStatus.LOG_FIELDS, lambda sim, ap, tr: _allocated(ap, ap.allocator_status)),
-    ("act", ActuatorSetpoint.LOG_FIELDS, lambda sim, ap, tr: _allocated(ap, ap.actuator_sp)),
-    ("act", ActuatorCommand.LOG_FIELDS, lambda sim, ap, tr: ap.command),
-    ("status", VehicleStatus.LOG_FIELDS, lambda sim, ap, tr: ap.status),
+    ("sp", TOPIC_LOG_FIELDS[TrajectorySetpoint], lambda sim, ap, tr: ap.trajectory_sp),
+    ("sp", TOPIC_LOG_FIELDS[AttitudeSetpoint], lambda sim, ap, tr: ap.attitude_sp),
+    ("sp", TOPIC_LOG_FIELDS[RateSetpoint], lambda sim, ap, tr: ap.rate_sp),
+    ("v", TOPIC_LOG_FIELDS[VirtualCommand], lambda sim, ap, tr: ap.virtual_cmd),
+    ("v", TOPIC_LOG_FIELDS[AllocatorStatus], lambda sim, ap, tr: _allocated(ap, ap.allocator_status)),
+    ("act", TOPIC_LOG_FIELDS[ActuatorSetpoint], lambda sim, ap, tr: _allocated(ap, ap.actuator_sp)),
+    ("act", TOPIC_LOG_FIELDS[ActuatorCommand], lambda sim, ap, tr: ap.command),
+    ("status", TOPIC_LOG_FIELDS[VehicleStatus], lambda sim, ap, tr: ap.status),
     ("sensor", SENSOR_FIELDS, lambda sim, ap, tr: ap),
     ("truth", TRUTH_FAULTS, lambda sim, ap, tr: tr),
-    ("fdd", FaultReport.LOG_FIELDS, lambda sim, ap, tr: ap.fault_report),
-    ("rel", ReliabilityReport.LOG_FIELDS, lambda sim, ap, tr: getattr(ap, "reliability_report", None)),
-    ("bat", BatteryHealth.LOG_FIELDS, lambda sim, ap, tr: getattr(ap, "battery_health", None)),
+    ("fdd", TOPIC_LOG_FIELDS[FaultReport], lambda sim, ap, tr: ap.fault_report),
+    ("rel", TOPIC_LOG_FIELDS[ReliabilityReport], lambda sim, ap, tr: getattr(ap, "reliability_report", None)),
+    ("bat", TOPIC_LOG_FIELDS[BatteryHealth], lambda sim, ap, tr: getattr(ap, "battery_health", None)),
     ("truth", TRUTH_BATTERY, lambda sim, ap, tr: tr),
 )
 
@@ -125,6 +128,7 @@ class _Op:
     start: int        # first element (element / array)
     keys: tuple       # the labels / indices (member)
     missing: float
+    convert: str = ""
 
 
 @dataclass(frozen=True, slots=True)
@@ -143,7 +147,7 @@ def _op(f: LogField, i: int, n_act: int) -> _Op:
         return _Op(f.read, _MEMBER, i, k, 0, keys, f.missing)
     if f.size == 1:
         return _Op(f.read, _ELEMENT if f.start else _SCALAR, i, 1, f.start, (), f.missing)
-    return _Op(f.read, _ARRAY, i, k, f.start, (), f.missing)
+    return _Op(f.read, _ARRAY, i, k, f.start, (), f.missing, f.convert)
 
 
 class LogRowWriter:
@@ -167,7 +171,7 @@ class LogRowWriter:
             blocks.append(_Block(source, a, i, missing, tuple(ops)))
         self.blocks = tuple(blocks)
         self.width = i
-        env: dict[str, Any] = {"nan": math.nan}
+        env: dict[str, Any] = {"nan": math.nan, "to_euler": to_euler}
         lines = ["def fill(row, sim, ap, tr):"]
         for b, blk in enumerate(self.blocks):
             env[f"source{b}"], env[f"missing{b}"] = blk.source, blk.missing
@@ -194,7 +198,8 @@ def _op_lines(op: _Op) -> list[str]:
     if op.mode == _MEMBER:
         return [f"v = src.{op.attr}"] + [f"row[{i + m}] = {key!r} in v" for m, key in enumerate(op.keys)]
     exact = [f"if len(v) == {k}:", f"    row[{i}:{j}] = v", "el"] if s == 0 else [""]
-    return [f"v = src.{op.attr}", *exact[:-1], exact[-1] + f"if len(v) < {s + k}:",
+    read = f"to_euler(src.{op.attr})" if op.convert == "euler" else f"src.{op.attr}"
+    return [f"v = {read}", *exact[:-1], exact[-1] + f"if len(v) < {s + k}:",
             f"    row[{i}:{j}] = {op.missing!r}", "else:", f"    row[{i}:{j}] = v[{s}:{s + k}]"]
 
 

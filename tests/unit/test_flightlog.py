@@ -33,6 +33,7 @@ def test_log_columns_come_from_the_topics_declarations() -> None:
     a topic's columns carry its prefix and its own declared unit."""
     from ftcstack.harness.log_schema import LOG_LAYOUT, log_columns
     from ftcstack.harness.sitl import log_columns as sitl_columns
+    from ftcstack.log_fields import TOPIC_LOG_FIELDS
     from ftcstack.topics import FaultReport
 
     for n in (4, 6, 8):
@@ -42,7 +43,7 @@ def test_log_columns_come_from_the_topics_declarations() -> None:
         assert len(set(names)) == len(names)
         assert len(cols) == sum(f.count(n) for _, fields, _ in LOG_LAYOUT for f in fields)
     fdd = [c for c in log_columns(8) if c[0].startswith("fdd.")]
-    assert fdd == [c for f in FaultReport.LOG_FIELDS for c in f.columns("fdd", 8)]
+    assert fdd == [c for f in TOPIC_LOG_FIELDS[FaultReport] for c in f.columns("fdd", 8)]
     assert ("fdd.motor8_isolated", "bool", "FDD: motor 8 isolated as faulty") in fdd
     assert ("fdd.esc_telemetry_isolated", "bool", "FDD: esc_telemetry isolated as faulty") in fdd
 
