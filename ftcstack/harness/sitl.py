@@ -21,7 +21,6 @@ from typing import Callable
 
 import numpy as np
 
-from ftcstack import frames
 from ftcstack.autopilot import MultirotorAutopilot
 from ftcstack.clock import LockstepClock
 from ftcstack.commander import MissionItem
@@ -35,16 +34,6 @@ from ftcstack.topics import LandedState, NavState
 from vehicles.base import Plant, PlantTruth, WindConfig, WorldConfig  # noqa: F401 - WindConfig for scenario
 from vehicles.faults import ALLOWED_KINDS, INDEXED_TARGETS, FaultSpec, FaultTarget  # noqa: F401 - ALLOWED_KINDS too
 from vehicles.multirotor import MultirotorPlant
-
-
-#: ZYX Euler angles of a quaternion (the log's attitude setpoint columns)
-_euler_from_q = frames.to_euler
-
-
-#: the sensors of the fault columns (FaultReport.isolated_sensors names, FaultTarget values)
-SENSOR_NAMES = ("gyro", "accel", "gps", "baro", "mag", "esc_telemetry")
-#: injected faults logged as truth.fault_* beyond the FDD's sensors (no fdd.*_isolated column)
-TRUTH_FAULT_NAMES = SENSOR_NAMES + ("battery", "battery_sensor")
 
 
 def log_columns(n_act: int) -> list[tuple[str, str, str]]:
