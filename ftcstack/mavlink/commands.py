@@ -1,6 +1,8 @@
-"""MAV_CMD handlers (COMMAND_LONG and COMMAND_INT), PX4 semantics.
+"""MAV_CMD handlers (COMMAND_LONG and COMMAND_INT), PX4 semantics: the commands every vehicle
+answers (:data:`CORE_COMMANDS`: messages on request, message intervals) and the multirotor's
+(:data:`MULTIROTOR_COMMANDS`, through its :class:`~ftcstack.mavlink.vehicle_view.MultirotorView`).
 
-``handle(ep, msg, ls, cmd, p, frame)`` returns ``(MAV_RESULT, reason)``; the endpoint sends the
+A handler ``(ep, ls, p, frame)`` returns ``(MAV_RESULT, reason)``; the endpoint sends the
 COMMAND_ACK (from 1/1 to the sender, in the same tick) and a STATUSTEXT with the reason when
 there is one. ``p`` is params 1..7 (for COMMAND_INT, 5/6 are already degrees and 7 the z).
 Unset params may be NaN (PX4 style) or 0 (MAVProxy/ArduPilot style): both are accepted.
@@ -10,11 +12,16 @@ Every handler is idempotent, so a retried command (MAVSDK resends after 0.5 s) i
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Mapping
 
+import numpy as np
 from pymavlink.dialects.v20 import common as M
 
+from ftcstack.mavlink.vehicle_view import MultirotorView
+from ftcstack.mavlink.wire import MODE_BY_MAIN_SUB, CommandHandler, LinkContext, LinkState
 from ftcstack.topics import LandedState, NavState
+
+Ctx = LinkContext[MultirotorView]
 
 ACCEPTED, DENIED, FAILED = M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_DENIED, M.MAV_RESULT_FAILED
 UNSUPPORTED, TEMP_REJECTED = M.MAV_RESULT_UNSUPPORTED, M.MAV_RESULT_TEMPORARILY_REJECTED
@@ -30,45 +37,59 @@ def _result(ok_reason: tuple[bool, str], deny: int = DENIED) -> tuple[int, str]:
     return (ACCEPTED, "") if ok else (deny, reason)
 
 
-def _arm_disarm(ep: Any, p: list[float]) -> tuple[int, str]:
-    c = ep.ap.commander
+def _arm_disarm(ep: Ctx, ls: LinkState, p: list[float], frame: int | None) -> tuple[int, str]:
+    v = ep.view
     arm, force = p[0], p[1]
     if arm == 1.0:
-        ok, why = c.arm(force=(force == FORCE_ARM))
+        ok, why = v.arm(force == FORCE_ARM)
         if ok:
             return ACCEPTED, ""
         return (TEMP_REJECTED if "not ready" in why or "accuracy" in why or "converged" in why
                 else DENIED), why
     if arm == 0.0:
         if force == KILL:
-            return _result(c.kill())
-        return _result(c.disarm(force=(force == FORCE_ARM)))
+            return _result(v.kill())
+        return _result(v.disarm(force == FORCE_ARM))
     return DENIED, f"Arm/disarm: param1 must be 0 or 1, got {arm!r}"
 
 
-def _alt_above_home(ep: Any, z: float, frame: int | None) -> float:
+def _alt_above_home(ep: Ctx, z: float, frame: int | None) -> float:
     """NAV_TAKEOFF altitude: AMSL for COMMAND_LONG/GLOBAL frames, relative for *_RELATIVE_ALT."""
     if frame in (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
         return z
-    return z - ep.home_alt_amsl()
+    return z - ep.view.home_alt_amsl()
 
 
-def _takeoff(ep: Any, p: list[float], frame: int | None) -> tuple[int, str]:
-    c = ep.ap.commander
-    if c.landed_state == LandedState.TAKEOFF and c.nav_state == NavState.AUTO_TAKEOFF:
+def _takeoff(ep: Ctx, ls: LinkState, p: list[float], frame: int | None) -> tuple[int, str]:
+    v = ep.view
+    st = v.flight_state()
+    if st.landed_state == LandedState.TAKEOFF and st.nav_state == NavState.AUTO_TAKEOFF:
         return ACCEPTED, ""                         # a retry while already climbing
-    if not ep.ap.estimator.origin_set:
+    if not v.has_origin():
         return TEMP_REJECTED, "Takeoff denied: no position fix yet"
     alt = float("nan")
     if math.isfinite(p[6]) and not (frame is None and p[6] == 0.0):   # 0 = unset (MAVProxy)
         alt = _alt_above_home(ep, p[6], frame)
         if not 0.5 <= alt <= 1000.0:
             return DENIED, f"Takeoff denied: altitude {alt:.1f} m above home out of range"
-    return _result(c.takeoff(alt))
+    return _result(v.takeoff(alt))
 
 
-def _set_mode(ep: Any, p: list[float]) -> tuple[int, str]:
-    from ftcstack.mavlink.endpoint import MODE_BY_MAIN_SUB
+def _land(ep: Ctx, ls: LinkState, p: list[float], frame: int | None) -> tuple[int, str]:
+    st = ep.view.flight_state()
+    if st.nav_state == NavState.AUTO_LAND and st.armed:
+        return ACCEPTED, ""
+    return _result(ep.view.land())
+
+
+def _return_to_launch(ep: Ctx, ls: LinkState, p: list[float], frame: int | None) -> tuple[int, str]:
+    st = ep.view.flight_state()
+    if st.nav_state == NavState.AUTO_RTL and st.armed:
+        return ACCEPTED, ""
+    return _result(ep.view.return_to_launch())
+
+
+def _set_mode(ep: Ctx, ls: LinkState, p: list[float], frame: int | None) -> tuple[int, str]:
     base = int(p[0]) if math.isfinite(p[0]) else 0
     if not base & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
         return DENIED, "Set mode: only PX4 custom modes (base_mode bit 1) are supported"
@@ -77,51 +98,51 @@ def _set_mode(ep: Any, p: list[float]) -> tuple[int, str]:
     state = MODE_BY_MAIN_SUB.get((main, sub))
     if state is None:
         return DENIED, f"Set mode: unknown PX4 mode {main}/{sub}"
-    return _result(request_mode(ep, state))
+    return _result(request_mode(ep.view, state))
 
 
-def request_mode(ep: Any, state: NavState) -> tuple[bool, str]:
+def request_mode(v: MultirotorView, state: NavState) -> tuple[bool, str]:
     """A mode change from a ground tool (DO_SET_MODE, SET_MODE, DO_PAUSE_CONTINUE), with PX4's
-    Mission semantics on top of :meth:`Commander.set_mode`:
+    Mission semantics on top of the commander's ``set_mode``:
 
     * Mission while armed on the ground starts the mission (takeoff first): MAVSDK's
       ``start_mission()`` is exactly this mode switch after ``arm()``;
     * Mission again after a pause (Hold) in flight resumes at the current item, not item 0:
       MAVSDK's ``pause_mission()`` / ``start_mission()``."""
-    c = ep.ap.commander
-    if state == NavState.AUTO_MISSION and c.mission and c.armed and c.nav_state != state:
-        if c.landed_state == LandedState.ON_GROUND:
-            return c.start_mission()
-        if not c.mission_finished and 0 < c.mission_seq < len(c.mission):
-            return c.start_mission(c.mission_seq)
-    return c.set_mode(state)
+    st = v.flight_state()
+    if state == NavState.AUTO_MISSION and st.mission_count and st.armed and st.nav_state != state:
+        if st.landed_state == LandedState.ON_GROUND:
+            return v.start_mission(0)
+        if not st.mission_finished and 0 < st.mission_seq < st.mission_count:
+            return v.start_mission(st.mission_seq)
+    return v.set_mode(state)
 
 
-def _global_to_local(ep: Any, lat: float, lon: float, alt: float, frame: int | None):
+def _global_to_local(ep: Ctx, lat: float, lon: float, alt: float,
+                     frame: int | None) -> np.ndarray | None:
     """NED target; NaN/0 lat-lon keep the current position, NaN alt keeps the current height."""
-    import numpy as np
-    ekf = ep.ap.estimator
-    if not ekf.origin_set:
+    v = ep.view
+    if not v.has_origin():
         return None
-    cur = ep.ap.estimate.pos_ned_m if ep.ap.estimate is not None else np.zeros(3)
+    est = v.estimate()
+    cur = est.pos_ned_m if est is not None else np.zeros(3)
     out = np.array(cur, float)
     if not (_unset(lat) and _unset(lon)):
         if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
             raise ValueError("latitude/longitude out of range")
-        ned = ekf.geodetic_to_ned(lat, lon, ekf.origin_alt_amsl_m)
+        ned = v.geodetic_to_ned(lat, lon, v.origin_alt_amsl_m())
         out[0], out[1] = ned[0], ned[1]
     if math.isfinite(alt):
         if frame in (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
-            alt = alt + ep.home_alt_amsl()
-        height = alt - ep.home_alt_amsl()
+            alt = alt + v.home_alt_amsl()
+        height = alt - v.home_alt_amsl()
         if not -100.0 <= height <= 10000.0:
             raise ValueError(f"altitude {alt:g} m AMSL is {height:g} m from home (allowed -100..10000)")
-        out[2] = ekf.origin_alt_amsl_m - alt
+        out[2] = v.origin_alt_amsl_m() - alt
     return out
 
 
-def _reposition(ep: Any, p: list[float], frame: int | None) -> tuple[int, str]:
-    c = ep.ap.commander
+def _reposition(ep: Ctx, ls: LinkState, p: list[float], frame: int | None) -> tuple[int, str]:
     try:
         target = _global_to_local(ep, p[4], p[5], p[6], frame)
     except ValueError as err:
@@ -132,18 +153,16 @@ def _reposition(ep: Any, p: list[float], frame: int | None) -> tuple[int, str]:
     # param4), and MAVSDK's goto_location sends to_rad_from_deg(yaw_deg) to match it
     yaw = math.remainder(p[3], math.tau) if math.isfinite(p[3]) else float("nan")
     speed = p[0] if math.isfinite(p[0]) and p[0] > 0 else float("nan")
-    return _result(c.goto(target, yaw, speed))
+    return _result(ep.view.goto(target, yaw, speed))
 
 
-def _orbit(ep: Any, p: list[float], frame: int | None) -> tuple[int, str]:
+def _orbit(ep: Ctx, ls: LinkState, p: list[float], frame: int | None) -> tuple[int, str]:
     """MAV_CMD_DO_ORBIT: p1 radius (m; > 0 clockwise, < 0 anticlockwise; NaN 10 m or the
     present orbit's), p2 tangential speed (m/s; NaN 1 m/s or the present), p3 yaw behaviour
     (only "hold heading" is flown: PX4's other choices point the nose), p4 orbits (0 = until
     told otherwise), p5/p6 centre (NaN: the present position, or the present orbit's centre),
     p7 altitude (NaN: the present)."""
-    import numpy as np
-    c = ep.ap.commander
-    o = c._orbit if c.nav_state == NavState.ORBIT else None
+    o = ep.view.orbit_state()
     radius = p[0] if math.isfinite(p[0]) and p[0] != 0.0 else (
         math.copysign(o.radius_m, o.speed_m_s) if o is not None else 10.0)
     speed = abs(p[1]) if math.isfinite(p[1]) and p[1] != 0.0 else (
@@ -159,19 +178,21 @@ def _orbit(ep: Any, p: list[float], frame: int | None) -> tuple[int, str]:
         return DENIED, f"Orbit denied: {err}"
     if centre is None:
         return TEMP_REJECTED, "Orbit denied: no position fix yet"
-    if keep_centre:
+    if keep_centre and o is not None:
         centre[:2] = o.centre_ne
     if not math.isfinite(p[6]):
         centre[2] = float("nan")                 # the present height
-    return _result(c.orbit(np.asarray(centre, float), abs(radius), math.copysign(speed, radius)))
+    return _result(ep.view.orbit(np.asarray(centre, float), abs(radius),
+                                 math.copysign(speed, radius)))
 
 
-def _set_home(ep: Any, p: list[float], frame: int | None) -> tuple[int, str]:
-    c = ep.ap.commander
+def _set_home(ep: Ctx, ls: LinkState, p: list[float], frame: int | None) -> tuple[int, str]:
+    v = ep.view
     if p[0] == 1.0:
-        if ep.ap.estimate is None:
+        est = v.estimate()
+        if est is None:
             return TEMP_REJECTED, "Set home denied: no estimate yet"
-        c.home_ned_m = ep.ap.estimate.pos_ned_m.copy()
+        v.set_home(est.pos_ned_m.copy())
         return ACCEPTED, ""
     try:
         target = _global_to_local(ep, p[4], p[5], p[6], frame)
@@ -179,87 +200,71 @@ def _set_home(ep: Any, p: list[float], frame: int | None) -> tuple[int, str]:
         return DENIED, f"Set home denied: {err}"
     if target is None:
         return TEMP_REJECTED, "Set home denied: no position fix yet"
-    c.home_ned_m = target
+    v.set_home(target)
     return ACCEPTED, ""
 
 
-def _request_message(ep: Any, ls: Any, msg_id: float) -> tuple[int, str]:
-    from ftcstack.mavlink import telemetry
-    if not math.isfinite(msg_id) or not telemetry.can_build(int(msg_id)):
-        return UNSUPPORTED, ""
-    m = telemetry.build(ep, int(msg_id))
-    if m is None:
-        return TEMP_REJECTED, ""
-    ep.send(m, ls)
-    return ACCEPTED, ""
-
-
-def _message_interval(ep: Any, ls: Any, p: list[float]) -> tuple[int, str]:
-    if not (math.isfinite(p[0]) and math.isfinite(p[1])) or p[0] < 0 or p[0] > 0xFFFFFF:
-        return DENIED, ""
-    return ep.set_interval(ls, int(p[0]), p[1]), ""
-
-
-def _get_message_interval(ep: Any, ls: Any, p: list[float]) -> tuple[int, str]:
-    from ftcstack.mavlink import telemetry
-    if not math.isfinite(p[0]) or not telemetry.can_build(int(p[0])):
-        return UNSUPPORTED, ""
-    interval = ls.interval_us.get(int(p[0]), 0)
-    ep.send(ep.mav.message_interval_encode(int(p[0]), interval if interval > 0 else -1), ls)
-    return ACCEPTED, ""
-
-
-def _inject_failure(ep: Any, p: list[float]) -> tuple[int, str]:
-    if int(ep.params["SYS_FAILURE_EN"]) != 1:
+def _inject_failure(ep: Ctx, ls: LinkState, p: list[float], frame: int | None) -> tuple[int, str]:
+    if not ep.settings.failure_injection_enabled:
         return DENIED, "Failure injection disabled (set SYS_FAILURE_EN to 1)"
-    hook = getattr(ep.vehicle, "inject_failure", None)
-    if hook is None:
-        return UNSUPPORTED, "Failure injection not available"
     if not all(math.isfinite(x) for x in p[:3]):
         return DENIED, "Failure injection: unit, type and instance must be numbers"
-    return hook(int(p[0]), int(p[1]), int(p[2]), p[3], (p[4], p[5], p[6]))
+    return ep.view.inject_failure(int(p[0]), int(p[1]), int(p[2]), p[3], (p[4], p[5], p[6]))
 
 
-def _reboot(ep: Any, p: list[float]) -> tuple[int, str]:
+def _reboot(ep: Ctx, ls: LinkState, p: list[float], frame: int | None) -> tuple[int, str]:
     if p[0] not in (1.0, 3.0):
         return (ACCEPTED, "") if _unset(p[0]) else (UNSUPPORTED, "")
-    if ep.ap.commander.armed:
+    if ep.view.flight_state().armed:
         return DENIED, "Reboot denied: disarm first"
-    ep.reboot_requested = True
+    ep.request_reboot()
     return ACCEPTED, ""
 
 
-def _mission_start(ep: Any, p: list[float]) -> tuple[int, str]:
-    c = ep.ap.commander
+def _mission_start(ep: Ctx, ls: LinkState, p: list[float], frame: int | None) -> tuple[int, str]:
+    st = ep.view.flight_state()
     first = int(p[0]) if math.isfinite(p[0]) and p[0] > 0 else 0
-    if c.nav_state == NavState.AUTO_MISSION and not c.mission_finished and c.armed \
-            and c.landed_state != LandedState.ON_GROUND:
+    if st.nav_state == NavState.AUTO_MISSION and not st.mission_finished and st.armed \
+            and st.landed_state != LandedState.ON_GROUND:
         return ACCEPTED, ""                       # a retry
-    return _result(c.start_mission(first))
+    return _result(ep.view.start_mission(first))
 
 
-def _change_speed(ep: Any, p: list[float]) -> tuple[int, str]:
+def _change_speed(ep: Ctx, ls: LinkState, p: list[float], frame: int | None) -> tuple[int, str]:
     speed = p[1]
     if not math.isfinite(speed):
         return DENIED, "Change speed: speed must be a number"
     if speed == -1:                 # MAVLink: -1 = no change
         return ACCEPTED, ""
     if speed == -2:                 # -2 = back to the default (MPC_XY_CRUISE)
-        ep.ap.commander.cruise_speed_m_s = float("nan")
+        ep.view.set_cruise_speed(float("nan"))
         return ACCEPTED, ""
     if not 0.1 <= speed <= 20.0:
         return DENIED, f"Change speed denied: {speed:g} m/s out of range [0.1, 20]"
-    ep.ap.commander.cruise_speed_m_s = speed
+    ep.view.set_cruise_speed(speed)
     return ACCEPTED, ""
 
 
-def _pause_continue(ep: Any, p: list[float]) -> tuple[int, str]:
-    c = ep.ap.commander
+def _pause_continue(ep: Ctx, ls: LinkState, p: list[float], frame: int | None) -> tuple[int, str]:
     if p[0] == 0.0:
-        return _result(c.hold())
+        return _result(ep.view.hold())
     if p[0] == 1.0:
-        return _result(request_mode(ep, NavState.AUTO_MISSION))
+        return _result(request_mode(ep.view, NavState.AUTO_MISSION))
     return DENIED, "Pause/continue: param1 must be 0 or 1"
+
+
+def _set_mission_current(ep: Ctx, ls: LinkState, p: list[float], frame: int | None
+                         ) -> tuple[int, str]:
+    if not math.isfinite(p[0]) or not 0 <= p[0] < max(1, ep.view.flight_state().mission_count):
+        return DENIED, "Set mission current: no such item"
+    return _result(ep.view.set_current_mission_item(int(p[0])))
+
+
+def _flight_termination(ep: Ctx, ls: LinkState, p: list[float], frame: int | None
+                        ) -> tuple[int, str]:
+    if p[0] >= 0.5:
+        return _result(ep.view.kill())
+    return ACCEPTED, ""
 
 
 #: the fleet goal command (docs/FLEET.md "Fleet goal"): MAV_CMD_USER_1, so any MAVLink tool can
@@ -267,13 +272,12 @@ def _pause_continue(ep: Any, p: list[float]) -> tuple[int, str]:
 MAV_CMD_FLEET_GOAL = 31010
 
 
-def _fleet_goal(ep: Any, p: list[float], frame: int | None) -> tuple[int, str]:
+def fleet_goal(v: MultirotorView, p: list[float], frame: int | None) -> tuple[int, str]:
     """MAV_CMD_USER_1 = fleet goal, to any member; it goes to the whole fleet over zenoh.
     p1 flags: 1 migration velocity (p2, p3, p4 = north, east, down m/s), 2 rendezvous point
     (p5 lat, p6 lon deg), 4 altitude (p7, m AMSL; relative to home with a *_RELATIVE_ALT
     frame of COMMAND_INT), 8 engage (flying members enter FLEET); 0 clears the goal."""
-    member = ep.ap.fleet
-    if member is None:
+    if not v.in_fleet():
         return DENIED, "Fleet goal denied: this vehicle is not in a fleet (launch --fleet)"
     if not math.isfinite(p[0]) or p[0] != int(p[0]) or not 0 <= p[0] < 16:
         return DENIED, "Fleet goal denied: param1 flags must be an integer 0..15"
@@ -282,72 +286,90 @@ def _fleet_goal(ep: Any, p: list[float], frame: int | None) -> tuple[int, str]:
     alt = p[6]
     if flags & 4 and math.isfinite(alt) and frame in (M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
                                                        M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
-        alt = alt + ep.home_alt_amsl()
+        alt = alt + v.home_alt_amsl()
     try:
-        goal = member.goal_from_geodetic(flags, vel, p[4], p[5], alt)
-        from ftcstack.fleet.encoding import encode_goal
-        encode_goal(goal)                       # the same range checks as on the wire
+        v.set_fleet_goal(flags, vel, p[4], p[5], alt)
     except ValueError as err:
         return DENIED, f"Fleet goal denied: {err}"
-    member.set_goal(goal)
     what = [w for bit, w in ((1, "velocity"), (2, "rendezvous"), (4, "altitude"), (8, "engage"))
             if flags & bit]
     return ACCEPTED, f"Fleet goal: {', '.join(what) if what else 'cleared'}"
 
 
-def handle(ep: Any, msg: Any, ls: Any, cmd: int, p: list[float], frame: int | None
-           ) -> tuple[int | None, str]:
-    c = ep.ap.commander
-    if cmd == M.MAV_CMD_COMPONENT_ARM_DISARM:
-        return _arm_disarm(ep, p)
-    if cmd == M.MAV_CMD_NAV_TAKEOFF:
-        return _takeoff(ep, p, frame)
-    if cmd == M.MAV_CMD_NAV_LAND:
-        if c.nav_state == NavState.AUTO_LAND and c.armed:
-            return ACCEPTED, ""
-        return _result(c.land())
-    if cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-        if c.nav_state == NavState.AUTO_RTL and c.armed:
-            return ACCEPTED, ""
-        return _result(c.return_to_launch())
-    if cmd == M.MAV_CMD_DO_SET_MODE:
-        return _set_mode(ep, p)
-    if cmd == M.MAV_CMD_DO_REPOSITION:
-        return _reposition(ep, p, frame)
-    if cmd == M.MAV_CMD_DO_ORBIT:
-        return _orbit(ep, p, frame)
-    if cmd == M.MAV_CMD_MISSION_START:
-        return _mission_start(ep, p)
-    if cmd == M.MAV_CMD_DO_CHANGE_SPEED:
-        return _change_speed(ep, p)
-    if cmd == M.MAV_CMD_DO_SET_HOME:
-        return _set_home(ep, p, frame)
-    if cmd == M.MAV_CMD_GET_HOME_POSITION:
-        return _request_message(ep, ls, M.MAVLINK_MSG_ID_HOME_POSITION)
-    if cmd == M.MAV_CMD_REQUEST_MESSAGE:
-        return _request_message(ep, ls, p[0])
-    if cmd == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-        return _request_message(ep, ls, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
-    if cmd == M.MAV_CMD_SET_MESSAGE_INTERVAL:
-        return _message_interval(ep, ls, p)
-    if cmd == M.MAV_CMD_GET_MESSAGE_INTERVAL:
-        return _get_message_interval(ep, ls, p)
-    if cmd == M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN:
-        return _reboot(ep, p)
-    if cmd == M.MAV_CMD_INJECT_FAILURE:
-        return _inject_failure(ep, p)
-    if cmd == M.MAV_CMD_DO_PAUSE_CONTINUE:
-        return _pause_continue(ep, p)
-    if cmd == M.MAV_CMD_DO_SET_MISSION_CURRENT:
-        if not math.isfinite(p[0]) or not 0 <= p[0] < max(1, len(c.mission)):
-            return DENIED, "Set mission current: no such item"
-        return _result(c.set_current_mission_item(int(p[0])))
-    if cmd == M.MAV_CMD_DO_FLIGHTTERMINATION:
-        if p[0] >= 0.5:
-            return _result(c.kill())
-        return ACCEPTED, ""
-    if cmd == MAV_CMD_FLEET_GOAL:
-        return _fleet_goal(ep, p, frame)
-    if cmd == M.MAV_CMD_REQUEST_PROTOCOL_VERSION:
-        return UNSUPPORTED, ""      # PROTOCOL_VERSION (300) is not in this pymavlink's common
-    return UNSUPPORTED, ""
+def _fleet_goal(ep: Ctx, ls: LinkState, p: list[float], frame: int | None) -> tuple[int, str]:
+    return fleet_goal(ep.view, p, frame)
+
+
+# ------------------------------------------------------------------ every vehicle
+def request_message(ep: LinkContext, ls: LinkState, msg_id: float) -> tuple[int, str]:
+    """Send message ``msg_id`` now on the link asking (UNSUPPORTED: not built here;
+    TEMPORARILY_REJECTED: nothing to say yet)."""
+    if not math.isfinite(msg_id) or not ep.can_build(int(msg_id)):
+        return UNSUPPORTED, ""
+    m = ep.build(int(msg_id))
+    if m is None:
+        return TEMP_REJECTED, ""
+    ep.send(m, ls)
+    return ACCEPTED, ""
+
+
+def _request_message(ep: LinkContext, ls: LinkState, p: list[float], frame: int | None
+                     ) -> tuple[int, str]:
+    return request_message(ep, ls, p[0])
+
+
+def _autopilot_capabilities(ep: LinkContext, ls: LinkState, p: list[float], frame: int | None
+                            ) -> tuple[int, str]:
+    return request_message(ep, ls, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+
+
+def _get_home_position(ep: LinkContext, ls: LinkState, p: list[float], frame: int | None
+                       ) -> tuple[int, str]:
+    return request_message(ep, ls, M.MAVLINK_MSG_ID_HOME_POSITION)
+
+
+def _message_interval(ep: LinkContext, ls: LinkState, p: list[float], frame: int | None
+                      ) -> tuple[int, str]:
+    if not (math.isfinite(p[0]) and math.isfinite(p[1])) or p[0] < 0 or p[0] > 0xFFFFFF:
+        return DENIED, ""
+    return ep.set_interval(ls, int(p[0]), p[1]), ""
+
+
+def _get_message_interval(ep: LinkContext, ls: LinkState, p: list[float], frame: int | None
+                          ) -> tuple[int, str]:
+    if not math.isfinite(p[0]) or not ep.can_build(int(p[0])):
+        return UNSUPPORTED, ""
+    interval = ls.interval_us.get(int(p[0]), 0)
+    ep.send(ep.mav.message_interval_encode(int(p[0]), interval if interval > 0 else -1), ls)
+    return ACCEPTED, ""
+
+
+#: MAV_CMDs every vehicle answers (a profile's table adds to them and may replace one)
+CORE_COMMANDS: Mapping[int, CommandHandler] = {
+    M.MAV_CMD_REQUEST_MESSAGE: _request_message,
+    M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: _autopilot_capabilities,
+    M.MAV_CMD_GET_HOME_POSITION: _get_home_position,
+    M.MAV_CMD_SET_MESSAGE_INTERVAL: _message_interval,
+    M.MAV_CMD_GET_MESSAGE_INTERVAL: _get_message_interval,
+}
+
+#: the multirotor's MAV_CMDs (anything else: UNSUPPORTED; PROTOCOL_VERSION (300) is not in this
+#: pymavlink's common, so REQUEST_PROTOCOL_VERSION is UNSUPPORTED too)
+MULTIROTOR_COMMANDS: Mapping[int, CommandHandler] = {
+    M.MAV_CMD_COMPONENT_ARM_DISARM: _arm_disarm,
+    M.MAV_CMD_NAV_TAKEOFF: _takeoff,
+    M.MAV_CMD_NAV_LAND: _land,
+    M.MAV_CMD_NAV_RETURN_TO_LAUNCH: _return_to_launch,
+    M.MAV_CMD_DO_SET_MODE: _set_mode,
+    M.MAV_CMD_DO_REPOSITION: _reposition,
+    M.MAV_CMD_DO_ORBIT: _orbit,
+    M.MAV_CMD_MISSION_START: _mission_start,
+    M.MAV_CMD_DO_CHANGE_SPEED: _change_speed,
+    M.MAV_CMD_DO_SET_HOME: _set_home,
+    M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: _reboot,
+    M.MAV_CMD_INJECT_FAILURE: _inject_failure,
+    M.MAV_CMD_DO_PAUSE_CONTINUE: _pause_continue,
+    M.MAV_CMD_DO_SET_MISSION_CURRENT: _set_mission_current,
+    M.MAV_CMD_DO_FLIGHTTERMINATION: _flight_termination,
+    MAV_CMD_FLEET_GOAL: _fleet_goal,
+}

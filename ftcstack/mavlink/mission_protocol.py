@@ -19,150 +19,78 @@
 Mission, fence and rally items are three separate stores. A mission is validated item by item
 (unsupported command, frame, parameters, sequence; no EKF origin -> DENIED); on any error the
 old mission is kept. Mission items map one-to-one onto the commander's
-:class:`~ftcstack.commander.MissionItem` list (so commander indices are MAVLink seqs), in the
-EKF's local NED frame: ``ned = geodetic_to_ned(lat, lon, alt_amsl)`` with
-``alt_amsl = z + home_alt_amsl`` for the ``*_RELATIVE_ALT*`` frames.
+:class:`~ftcstack.commander.MissionItem` list (so commander indices are MAVLink seqs), placed
+by :mod:`ftcstack.mavlink.mission_items`.
 
 A new mission uploaded while the vehicle flies a mission replaces it and the vehicle continues
 with the new mission **from item 0** (from where its setpoint is now), like a fresh start: the
 old seq may mean nothing in the new plan. Clearing the mission while flying it switches to Hold.
 
-Fence (``MAV_MISSION_TYPE_FENCE``): polygon vertices (``NAV_FENCE_POLYGON_VERTEX_INCLUSION`` /
-``_EXCLUSION``, param1 = vertex count, consecutive vertices form one polygon), circles
-(``NAV_FENCE_CIRCLE_INCLUSION`` / ``_EXCLUSION``, param1 = radius) and a return point.
-:meth:`MissionServer.fence_violated` is installed as ``commander.fence_check``: outside every
-inclusion zone (when there is one) or inside any exclusion zone = breach (horizontal only; the
-height limit is GF_MAX_VER_DIST). Rally points (``NAV_RALLY_POINT``) are stored and returned.
+The uploaded fence (:class:`~ftcstack.mavlink.mission_items.FenceZones`) is installed as the
+commander's fence check (:meth:`MissionServer.fence_violated`). Rally points
+(``NAV_RALLY_POINT``) are stored and returned. The server is a service of the multirotor's
+link: it reads the vehicle only through its
+:class:`~ftcstack.mavlink.vehicle_view.MultirotorView` and MIS_TAKEOFF_ALT through its
+:class:`~ftcstack.params.ParamStage` settings.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping, Sequence
 
 from pymavlink.dialects.v20 import common as M
 
-from ftcstack.commander import MissionItem
+from ftcstack.mavlink.mission_items import (ACCEPTED, FENCE, GLOBAL_FRAMES, MISSION, TYPE_ALL,
+                                            TYPE_NAMES, TYPES, FenceZones, RawItem, Upload,
+                                            check_item, to_commander)
+from ftcstack.mavlink.vehicle_view import MultirotorView
+from ftcstack.mavlink.wire import Builder, LinkContext, LinkState
+from ftcstack.params import ParamStage
 from ftcstack.topics import LandedState, NavState
-
-MISSION, FENCE, RALLY = M.MAV_MISSION_TYPE_MISSION, M.MAV_MISSION_TYPE_FENCE, M.MAV_MISSION_TYPE_RALLY
-TYPE_ALL = M.MAV_MISSION_TYPE_ALL
-TYPES = (MISSION, FENCE, RALLY)
-TYPE_NAMES = {MISSION: "Mission", FENCE: "Fence", RALLY: "Rally"}
 
 RETRY_US = 500_000          # re-request a missing item after this much vehicle time
 MAX_RETRIES = 5             # then give up (MAVSDK itself gives up after ~5 resends)
 MAX_ITEMS = 1000            # per store (MAV_MISSION_NO_SPACE above)
-MAX_SPEED_M_S = 20.0       # DO_CHANGE_SPEED limit (as the command handler's)
 NO_MISSION_TOTAL = 0xFFFF   # MISSION_CURRENT.total when there is no mission (MAVLink spec)
 
-ACCEPTED = M.MAV_MISSION_ACCEPTED
-GLOBAL_FRAMES = frozenset((M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                           M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT))
-RELATIVE_FRAMES = frozenset((M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT))
-#: frames accepted for items without a position (RTL, DO_CHANGE_SPEED)
-ANY_FRAME = GLOBAL_FRAMES | {M.MAV_FRAME_MISSION}
 
-#: mission commands -> (commander kind, needs a position)
-MISSION_COMMANDS: dict[int, tuple[str, bool]] = {
-    M.MAV_CMD_NAV_WAYPOINT: ("waypoint", True),
-    M.MAV_CMD_NAV_TAKEOFF: ("takeoff", True),
-    M.MAV_CMD_NAV_LAND: ("land", True),
-    M.MAV_CMD_NAV_RETURN_TO_LAUNCH: ("rtl", False),
-    M.MAV_CMD_NAV_LOITER_TIME: ("loiter_time", True),
-    M.MAV_CMD_DO_CHANGE_SPEED: ("speed", False),
-}
-#: payload items a vehicle without camera or gimbal accepts and passes over (PX4 does; MAVSDK's
-#: mission plugin adds them to every item): gimbal manager, camera, digicam, ROI, mount
-NOOP_COMMANDS = frozenset((
-    M.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, M.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
-    M.MAV_CMD_IMAGE_START_CAPTURE, M.MAV_CMD_IMAGE_STOP_CAPTURE,
-    M.MAV_CMD_VIDEO_START_CAPTURE, M.MAV_CMD_VIDEO_STOP_CAPTURE,
-    M.MAV_CMD_DO_SET_CAM_TRIGG_DIST, M.MAV_CMD_DO_SET_CAM_TRIGG_INTERVAL,
-    M.MAV_CMD_DO_MOUNT_CONTROL, M.MAV_CMD_DO_DIGICAM_CONTROL, M.MAV_CMD_SET_CAMERA_MODE,
-    M.MAV_CMD_DO_SET_ROI_LOCATION, M.MAV_CMD_DO_SET_ROI_NONE,
-))
-for _cmd in NOOP_COMMANDS:
-    MISSION_COMMANDS[_cmd] = ("noop", False)
-POLY_INCL, POLY_EXCL = M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
-CIRCLE_INCL, CIRCLE_EXCL = M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
-FENCE_COMMANDS = frozenset((POLY_INCL, POLY_EXCL, CIRCLE_INCL, CIRCLE_EXCL, M.MAV_CMD_NAV_FENCE_RETURN_POINT))
-RALLY_COMMANDS = frozenset((M.MAV_CMD_NAV_RALLY_POINT,))
+@dataclass(frozen=True)
+class MissionSettings:
+    """What the mission server derives from the parameters."""
 
-
-def _latlon_error(lat: float, lon: float) -> tuple[int, str] | None:
-    """MAV_MISSION result for an out-of-range (or NaN) latitude/longitude, else None."""
-    if not (math.isfinite(lat) and -90.0 <= lat <= 90.0):
-        return M.MAV_MISSION_INVALID_PARAM5_X, f"latitude {lat!r} out of range"
-    if not (math.isfinite(lon) and -180.0 <= lon <= 180.0):
-        return M.MAV_MISSION_INVALID_PARAM6_Y, f"longitude {lon!r} out of range"
-    return None
-
-
-@dataclass(frozen=True, slots=True)
-class RawItem:
-    """One item as uploaded (MISSION_ITEM_INT fields; x/y are lat/lon * 1e7 in global frames)."""
-
-    seq: int
-    frame: int
-    command: int
-    current: int
-    autocontinue: int
-    param1: float
-    param2: float
-    param3: float
-    param4: float
-    x: int
-    y: int
-    z: float
-
-    @property
-    def lat_deg(self) -> float:
-        return self.x * 1e-7
-
-    @property
-    def lon_deg(self) -> float:
-        return self.y * 1e-7
-
-
-@dataclass
-class _Upload:
-    """An upload in progress (one at a time, like PX4)."""
-
-    mission_type: int
-    count: int
-    sender: tuple[int, int]
-    ls: Any
-    items: list[RawItem] = field(default_factory=list)
-    last_request_us: int = 0
-    retries: int = 0
-    poly_cmd: int = 0          # the polygon being received (fence)
-    poly_count: int = 0
-    poly_left: int = 0
+    takeoff_alt_m: float          # MIS_TAKEOFF_ALT: a takeoff item without altitude climbs this
 
 
 def _int_coord(v: float) -> int:
     return int(round(v * 1e7))
 
 
-class MissionServer:
-    """Mission, fence and rally stores of one vehicle and the protocol that fills them."""
+class MissionServer(ParamStage):
+    """Mission, fence and rally stores of one vehicle and the protocol that fills them (a
+    :class:`~ftcstack.mavlink.wire.Service` of the multirotor's link)."""
+
+    name = "missions"
+    PARAMS = ("MIS_TAKEOFF_ALT",)
+    settings: MissionSettings
 
     HANDLED: tuple[str, ...] = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM",
                                 "MISSION_REQUEST_LIST", "MISSION_REQUEST_INT", "MISSION_REQUEST",
                                 "MISSION_ACK", "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT")
 
-    def __init__(self, endpoint: Any) -> None:
+    def __init__(self, endpoint: LinkContext[MultirotorView]) -> None:
         self.ep = endpoint
+        self.view = endpoint.view
+        self.configure(endpoint.view.params)
         self.stores: dict[int, list[RawItem]] = {t: [] for t in TYPES}
-        self._upload: _Upload | None = None
+        self._upload: Upload | None = None
         #: (sender, mission_type, count, result) of the last finished upload (ACK resend)
         self._last_done: tuple[tuple[int, int], int, int, int] | None = None
         self._last_current: tuple[int, int, int, int] | None = None
         self._was_active = False
         self._started = False
-        self._fence_zones: tuple[list, list, list, list] | None = None   # NED, built lazily
+        self._fence_zones: FenceZones | None = None   # NED, placed lazily
         self.uploads_ok = 0
         self.uploads_failed = 0
         self._handlers = {
@@ -176,9 +104,22 @@ class MissionServer:
             "MISSION_CLEAR_ALL": self._on_clear_all,
             "MISSION_SET_CURRENT": self._on_set_current,
         }
-        self._commander: Any = None
+        self._boot = -1
         self._reload_mission = False
-        self._bind_commander()
+        self._bind_stack()
+
+    # ------------------------------------------------------------------ service
+    def configure(self, params: Mapping[str, float]) -> None:
+        self.settings = MissionSettings(float(params["MIS_TAKEOFF_ALT"]))
+
+    def param_stage(self) -> ParamStage:
+        return self
+
+    def handlers(self) -> Mapping[str, Callable[[Any, LinkState], None]]:
+        return self._handlers
+
+    def builders(self) -> Mapping[int, Builder]:
+        return {M.MAVLINK_MSG_ID_MISSION_CURRENT: lambda ep: self.current_message()}
 
     # ------------------------------------------------------------------ public
     @property
@@ -189,15 +130,11 @@ class MissionServer:
         """The stored items of one type, as uploaded."""
         return list(self.stores[mission_type])
 
-    def handle(self, msg: Any, ls: Any, peer: Any) -> None:
-        """One received mission-protocol message (the endpoint has checked the target)."""
-        self._handlers[msg.get_type()](msg, ls)
-
     def step(self, now_us: int) -> None:
         """Per tick: upload timeouts/retries, MISSION_ITEM_REACHED, MISSION_CURRENT on change."""
-        if self.ep.ap.commander is not self._commander:
-            self._bind_commander()                   # the stack was rebooted
-        if self._reload_mission and self.ep.ap.estimator.origin_set:
+        if self.view.boot_number != self._boot:
+            self._bind_stack()                       # the stack was rebooted
+        if self._reload_mission and self.view.has_origin():
             self._reload_mission = False
             result, why = self._store(MISSION, self.stores[MISSION])
             if result != ACCEPTED:
@@ -211,16 +148,14 @@ class MissionServer:
             else:
                 up.retries += 1
                 self._request(up)
-        c = self.ep.ap.commander
-        if c.reached:
-            for seq in c.reached:
-                self.ep.send(self.ep.mav.mission_item_reached_encode(seq))
-            c.reached.clear()
-        active = c.nav_state == NavState.AUTO_MISSION and c.armed \
-            and c.landed_state != LandedState.ON_GROUND
+        for seq in self.view.take_reached():
+            self.ep.send(self.ep.mav.mission_item_reached_encode(seq))
+        st = self.view.flight_state()
+        active = st.nav_state == NavState.AUTO_MISSION and st.armed \
+            and st.landed_state != LandedState.ON_GROUND
         if active:
             self._started = True
-        elif self._was_active and not c.armed:
+        elif self._was_active and not st.armed:
             self._started = False            # landed and disarmed: the next start is fresh
         self._was_active = active
         key = self._current_fields()
@@ -232,43 +167,24 @@ class MissionServer:
         """MISSION_CURRENT (seq, total, mission_state, mission_mode) of the flown mission."""
         return self.ep.mav.mission_current_encode(*self._current_fields())
 
-    def fence_violated(self, pos_ned: Any) -> bool:
+    def fence_violated(self, pos_ned: Sequence[float]) -> bool:
         """True outside all inclusion zones (when there is any) or inside an exclusion zone
-        (horizontal position, local NED). Ray casting for polygons."""
+        (horizontal position, local NED); the zones are placed once the EKF has its origin."""
         zones = self._fence_zones
         if zones is None:
-            if not self.stores[FENCE]:
-                return False
-            zones = self._build_fence()
-            if zones is None:
-                return False                 # no EKF origin yet: cannot place the fence
-        incl_polys, excl_polys, incl_circles, excl_circles = zones
-        n, e = float(pos_ned[0]), float(pos_ned[1])
-        for cn, ce, r2 in excl_circles:
-            if (n - cn) ** 2 + (e - ce) ** 2 <= r2:
-                return True
-        for poly in excl_polys:
-            if _inside(poly, n, e):
-                return True
-        if not incl_polys and not incl_circles:
-            return False
-        for cn, ce, r2 in incl_circles:
-            if (n - cn) ** 2 + (e - ce) ** 2 <= r2:
-                return False
-        for poly in incl_polys:
-            if _inside(poly, n, e):
-                return False
-        return True
+            if not self.stores[FENCE] or not self.view.has_origin():
+                return False                 # no fence, or cannot place it yet
+            zones = self._fence_zones = FenceZones.place(self.stores[FENCE], self.view)
+        return zones.violated(float(pos_ned[0]), float(pos_ned[1]))
 
     # ------------------------------------------------------------------ helpers
-    def _bind_commander(self) -> None:
-        """Install the fence check on the (new) commander; after a stack reboot the stored
-        mission is given to the new commander once its EKF has an origin (like PX4, missions
-        survive a reboot)."""
-        c = self.ep.ap.commander
-        c.fence_check = self.fence_violated
-        self._reload_mission = self._commander is not None and bool(self.stores[MISSION])
-        self._commander = c
+    def _bind_stack(self) -> None:
+        """Install the fence check on the (new) stack; after a stack reboot the stored mission
+        is given to the new commander once its EKF has an origin (like PX4, missions survive a
+        reboot)."""
+        self.view.set_fence_check(self.fence_violated)
+        self._reload_mission = self._boot >= 0 and bool(self.stores[MISSION])
+        self._boot = self.view.boot_number
         self._fence_zones = None
         self._started = False
         self._was_active = False
@@ -279,12 +195,12 @@ class MissionServer:
     def _ack(self, ls: Any, sender: tuple[int, int], result: int, mission_type: int) -> None:
         self._send_to(ls, self.ep.mav.mission_ack_encode(sender[0], sender[1], result, mission_type))
 
-    def _request(self, up: _Upload) -> None:
+    def _request(self, up: Upload) -> None:
         self._send_to(up.ls, self.ep.mav.mission_request_int_encode(
             up.sender[0], up.sender[1], len(up.items), up.mission_type))
         up.last_request_us = self.ep.now_us
 
-    def _fail(self, up: _Upload, result: int, why: str) -> None:
+    def _fail(self, up: Upload, result: int, why: str) -> None:
         self._ack(up.ls, up.sender, result, up.mission_type)
         self._last_done = (up.sender, up.mission_type, up.count, result)
         self._upload = None
@@ -293,16 +209,16 @@ class MissionServer:
                            M.MAV_SEVERITY_WARNING)
 
     def _current_fields(self) -> tuple[int, int, int, int]:
-        c = self.ep.ap.commander
-        total = len(c.mission)
-        mode = 1 if c.nav_state == NavState.AUTO_MISSION else 2   # 1 in mission mode, 2 suspended
+        st = self.view.flight_state()
+        total = st.mission_count
+        mode = 1 if st.nav_state == NavState.AUTO_MISSION else 2   # 1 in mission mode, 2 suspended
         if total == 0:
             return 0, NO_MISSION_TOTAL, M.MISSION_STATE_NO_MISSION, mode
-        seq = min(max(c.mission_seq, 0), total - 1)
-        if c.mission_finished:
+        seq = min(max(st.mission_seq, 0), total - 1)
+        if st.mission_finished:
             state = M.MISSION_STATE_COMPLETE
-        elif c.nav_state == NavState.AUTO_MISSION and c.armed \
-                and c.landed_state != LandedState.ON_GROUND:
+        elif st.nav_state == NavState.AUTO_MISSION and st.armed \
+                and st.landed_state != LandedState.ON_GROUND:
             state = M.MISSION_STATE_ACTIVE
         elif self._started:
             state = M.MISSION_STATE_PAUSED
@@ -312,7 +228,7 @@ class MissionServer:
 
     # ------------------------------------------------------------------ upload
     def _on_count(self, msg: Any, ls: Any) -> None:
-        mtype = int(getattr(msg, "mission_type", MISSION))
+        mtype = int(msg.mission_type)
         sender = (msg.get_srcSystem(), msg.get_srcComponent())
         if mtype not in TYPES:
             self._ack(ls, sender, M.MAV_MISSION_UNSUPPORTED, mtype)
@@ -336,18 +252,18 @@ class MissionServer:
             self._last_done = (sender, mtype, 0, ACCEPTED)
             self._ack(ls, sender, ACCEPTED, mtype)
             return
-        if mtype == MISSION and not self.ep.ap.estimator.origin_set:
+        if mtype == MISSION and not self.view.has_origin():
             self._upload = None
             self._ack(ls, sender, M.MAV_MISSION_DENIED, mtype)
             self.ep.statustext("Mission upload denied: no position fix (EKF origin) yet",
                                M.MAV_SEVERITY_WARNING)
             return
         # a new count from the same sender restarts its upload (MAVSDK resends the count)
-        self._upload = _Upload(mtype, count, sender, ls)
+        self._upload = Upload(mtype, count, sender, ls)
         self._request(self._upload)
 
     def _on_item(self, msg: Any, ls: Any) -> None:
-        mtype = int(getattr(msg, "mission_type", MISSION))
+        mtype = int(msg.mission_type)
         sender = (msg.get_srcSystem(), msg.get_srcComponent())
         seq = int(msg.seq)
         up = self._upload
@@ -372,7 +288,7 @@ class MissionServer:
             lat, lon = float(msg.x), float(msg.y)
         else:
             lat, lon = msg.x * 1e-7, msg.y * 1e-7
-        result, why = self._check(up, frame, command, msg, lat, lon)
+        result, why = check_item(up, frame, command, msg, lat, lon, self.view.home_alt_amsl())
         if result != ACCEPTED:
             self._fail(up, result, f"{TYPE_NAMES[mtype]} item {seq} rejected: {why}")
             return
@@ -402,145 +318,38 @@ class MissionServer:
         self.uploads_ok += 1
         self._ack(ls, sender, ACCEPTED, mtype)
 
-    def _check(self, up: _Upload, frame: int, command: int, msg: Any, lat: float,
-               lon: float) -> tuple[int, str]:
-        """MAV_MISSION result for one item (and why)."""
-        p1, p2 = float(msg.param1), float(msg.param2)
-        z = float(msg.z)
-        mtype = up.mission_type
-        if mtype == MISSION:
-            spec = MISSION_COMMANDS.get(command)
-            if spec is None:
-                return M.MAV_MISSION_UNSUPPORTED, f"command {command} not supported"
-            kind, positional = spec
-            if frame not in (GLOBAL_FRAMES if positional else ANY_FRAME):
-                return M.MAV_MISSION_UNSUPPORTED_FRAME, f"frame {frame} not supported"
-            if kind == "waypoint":
-                if math.isfinite(p1) and p1 < 0:
-                    return M.MAV_MISSION_INVALID_PARAM1, "hold time < 0"
-                if math.isfinite(p2) and p2 < 0:
-                    return M.MAV_MISSION_INVALID_PARAM2, "acceptance radius < 0"
-            if kind == "speed" and math.isfinite(p2) and p2 > MAX_SPEED_M_S:
-                return M.MAV_MISSION_INVALID_PARAM2, f"speed {p2:g} m/s above {MAX_SPEED_M_S:g}"
-            if kind == "loiter_time" and not (math.isfinite(p1) and p1 >= 0):
-                return M.MAV_MISSION_INVALID_PARAM1, "loiter time must be >= 0"
-            if positional:
-                optional = kind in ("takeoff", "land", "loiter_time")   # 0/0 = where it is
-                if not (optional and lat == 0 and lon == 0):
-                    if not (math.isfinite(lat) and -90.0 <= lat <= 90.0):
-                        return M.MAV_MISSION_INVALID_PARAM5_X, f"latitude {lat!r} out of range"
-                    if not (math.isfinite(lon) and -180.0 <= lon <= 180.0):
-                        return M.MAV_MISSION_INVALID_PARAM6_Y, f"longitude {lon!r} out of range"
-                if kind in ("waypoint", "loiter_time") and not (math.isfinite(z) and abs(z) < 1e5):
-                    return M.MAV_MISSION_INVALID_PARAM7, f"altitude {z!r} invalid"
-                if kind == "takeoff" and math.isfinite(z):
-                    alt = z if frame in RELATIVE_FRAMES else z - self.ep.home_alt_amsl()
-                    if not 0.5 <= alt <= 1000.0:
-                        return M.MAV_MISSION_INVALID_PARAM7, \
-                            f"takeoff altitude {alt:.1f} m above home out of range"
-            return ACCEPTED, ""
-        if mtype == FENCE:
-            if command not in FENCE_COMMANDS:
-                return M.MAV_MISSION_UNSUPPORTED, f"command {command} is not a fence item"
-            if frame not in GLOBAL_FRAMES:
-                return M.MAV_MISSION_UNSUPPORTED_FRAME, f"frame {frame} not supported"
-            bad = _latlon_error(lat, lon)
-            if bad is not None:
-                return bad
-            if command in (POLY_INCL, POLY_EXCL):
-                if up.poly_left:
-                    if command != up.poly_cmd or p1 != up.poly_count:
-                        return M.MAV_MISSION_INVALID_PARAM1, \
-                            f"polygon of {up.poly_count} vertices interrupted"
-                else:
-                    if not (math.isfinite(p1) and p1 >= 3 and p1 == int(p1)):
-                        return M.MAV_MISSION_INVALID_PARAM1, "polygon needs >= 3 vertices"
-                    up.poly_cmd, up.poly_count, up.poly_left = command, int(p1), int(p1)
-                up.poly_left -= 1
-                return ACCEPTED, ""
-            if up.poly_left:
-                return M.MAV_MISSION_INVALID_PARAM1, f"polygon of {up.poly_count} vertices interrupted"
-            if command in (CIRCLE_INCL, CIRCLE_EXCL) and not (math.isfinite(p1) and p1 > 0):
-                return M.MAV_MISSION_INVALID_PARAM1, "circle radius must be > 0"
-            return ACCEPTED, ""
-        if command not in RALLY_COMMANDS:
-            return M.MAV_MISSION_UNSUPPORTED, f"command {command} is not a rally point"
-        if frame not in GLOBAL_FRAMES:
-            return M.MAV_MISSION_UNSUPPORTED_FRAME, f"frame {frame} not supported"
-        bad = _latlon_error(lat, lon)
-        if bad is not None:
-            return bad
-        return ACCEPTED, ""
-
     def _store(self, mtype: int, items: list[RawItem]) -> tuple[int, str]:
         """Replace one store (and, for the mission, the commander's); the old one stays on error."""
         if mtype == MISSION:
-            c = self.ep.ap.commander
+            v = self.view
             if items:
                 try:
-                    converted = [self._to_commander(it) for it in items]
+                    converted = [to_commander(it, v, self.settings.takeoff_alt_m) for it in items]
                 except RuntimeError as err:          # EKF origin lost meanwhile
                     return M.MAV_MISSION_DENIED, str(err)
                 except (ValueError, OverflowError, ZeroDivisionError) as err:
                     return M.MAV_MISSION_ERROR, str(err)
             else:
                 converted = []
-            flying_mission = c.nav_state == NavState.AUTO_MISSION and c.armed \
-                and c.landed_state == LandedState.IN_AIR
-            c.set_mission(converted)
+            st = v.flight_state()
+            flying_mission = st.nav_state == NavState.AUTO_MISSION and st.armed \
+                and st.landed_state == LandedState.IN_AIR
+            v.set_mission(converted)
             self._started = False
             if flying_mission:
                 if converted:
-                    c.start_mission(0)           # continue with the new mission from item 0
+                    v.start_mission(0)           # continue with the new mission from item 0
                     self._started = True
                 else:
-                    c.hold()
+                    v.hold()
         elif mtype == FENCE:
             self._fence_zones = None
         self.stores[mtype] = list(items)
         return ACCEPTED, ""
 
-    def _to_commander(self, it: RawItem) -> MissionItem:
-        """RawItem -> commander MissionItem in the EKF's local NED frame."""
-        kind = MISSION_COMMANDS[it.command][0]
-        nan = float("nan")
-        if kind == "rtl":
-            return MissionItem((nan, nan, nan), kind="rtl")
-        if kind == "noop":
-            return MissionItem((nan, nan, nan), kind="noop")
-        if kind == "speed":
-            speed = it.param2 if math.isfinite(it.param2) and it.param2 > 0 else nan
-            return MissionItem((nan, nan, nan), speed_m_s=speed, kind="speed")
-        ekf = self.ep.ap.estimator
-        if not ekf.origin_set:
-            raise RuntimeError("no position fix (EKF origin)")
-        z = it.z
-        if kind == "takeoff" and not math.isfinite(z):
-            alt_amsl = self.ep.home_alt_amsl() + self.ep.params["MIS_TAKEOFF_ALT"]
-        elif not math.isfinite(z):
-            alt_amsl = nan
-        else:
-            alt_amsl = z + self.ep.home_alt_amsl() if it.frame in RELATIVE_FRAMES else z
-        if kind in ("takeoff", "land", "loiter_time") and it.x == 0 and it.y == 0:
-            n = e = nan                                   # at the current position
-        else:
-            ned = ekf.geodetic_to_ned(it.lat_deg, it.lon_deg, ekf.origin_alt_amsl_m)
-            n, e = float(ned[0]), float(ned[1])
-        d = float(ekf.origin_alt_amsl_m - alt_amsl) if math.isfinite(alt_amsl) else nan
-        if kind == "land":
-            d = nan                                       # fly there at the current height
-        yaw = math.radians(it.param4) if kind == "waypoint" and math.isfinite(it.param4) else nan
-        hold = 0.0
-        if kind == "waypoint" and math.isfinite(it.param1):
-            hold = it.param1
-        elif kind == "loiter_time":
-            hold = it.param1
-        acc = it.param2 if kind == "waypoint" and math.isfinite(it.param2) and it.param2 > 0 else nan
-        return MissionItem((n, e, d), yaw_rad=yaw, hold_s=hold, kind=kind, acceptance_m=acc)
-
     # ------------------------------------------------------------------ download
     def _on_request_list(self, msg: Any, ls: Any) -> None:
-        mtype = int(getattr(msg, "mission_type", MISSION))
+        mtype = int(msg.mission_type)
         sender = (msg.get_srcSystem(), msg.get_srcComponent())
         if mtype not in TYPES:
             self._ack(ls, sender, M.MAV_MISSION_UNSUPPORTED, mtype)
@@ -549,7 +358,7 @@ class MissionServer:
                                                            len(self.stores[mtype]), mtype))
 
     def _on_request(self, msg: Any, ls: Any) -> None:
-        mtype = int(getattr(msg, "mission_type", MISSION))
+        mtype = int(msg.mission_type)
         sender = (msg.get_srcSystem(), msg.get_srcComponent())
         if mtype not in TYPES:
             self._ack(ls, sender, M.MAV_MISSION_UNSUPPORTED, mtype)
@@ -579,13 +388,13 @@ class MissionServer:
         up = self._upload
         sender = (msg.get_srcSystem(), msg.get_srcComponent())
         if up is not None and up.sender == sender \
-                and int(getattr(msg, "mission_type", MISSION)) == up.mission_type:
+                and int(msg.mission_type) == up.mission_type:
             self._upload = None
             self.uploads_failed += 1
 
     # ------------------------------------------------------------------ clear / current
     def _on_clear_all(self, msg: Any, ls: Any) -> None:
-        mtype = int(getattr(msg, "mission_type", MISSION))
+        mtype = int(msg.mission_type)
         sender = (msg.get_srcSystem(), msg.get_srcComponent())
         if mtype == TYPE_ALL:
             for t in TYPES:
@@ -599,7 +408,7 @@ class MissionServer:
 
     def set_current(self, seq: int) -> tuple[bool, str]:
         """Make ``seq`` the current mission item (flying a mission: fly to it now)."""
-        return self.ep.ap.commander.set_current_mission_item(int(seq))
+        return self.view.set_current_mission_item(int(seq))
 
     def _on_set_current(self, msg: Any, ls: Any) -> None:
         ok, why = self.set_current(msg.seq)
@@ -608,39 +417,3 @@ class MissionServer:
         # MAVSDK waits for a MISSION_CURRENT with the new seq: send it now
         self._last_current = self._current_fields()
         self.ep.send(self.ep.mav.mission_current_encode(*self._last_current))
-
-    # ------------------------------------------------------------------ fence geometry
-    def _build_fence(self) -> tuple[list, list, list, list] | None:
-        ekf = self.ep.ap.estimator
-        if not ekf.origin_set:
-            return None
-        alt0 = ekf.origin_alt_amsl_m
-        incl_polys: list[list[tuple[float, float]]] = []
-        excl_polys: list[list[tuple[float, float]]] = []
-        incl_circles: list[tuple[float, float, float]] = []
-        excl_circles: list[tuple[float, float, float]] = []
-        poly: list[tuple[float, float]] = []
-        for it in self.stores[FENCE]:
-            ned = ekf.geodetic_to_ned(it.lat_deg, it.lon_deg, alt0)
-            ne = (float(ned[0]), float(ned[1]))
-            if it.command in (POLY_INCL, POLY_EXCL):
-                poly.append(ne)
-                if len(poly) == int(it.param1):
-                    (incl_polys if it.command == POLY_INCL else excl_polys).append(poly)
-                    poly = []
-            elif it.command in (CIRCLE_INCL, CIRCLE_EXCL):
-                (incl_circles if it.command == CIRCLE_INCL else excl_circles).append(
-                    (ne[0], ne[1], it.param1 * it.param1))
-        self._fence_zones = (incl_polys, excl_polys, incl_circles, excl_circles)
-        return self._fence_zones
-
-
-def _inside(poly: list[tuple[float, float]], n: float, e: float) -> bool:
-    """Point in polygon (even-odd ray casting along +north)."""
-    inside = False
-    nj, ej = poly[-1]
-    for ni, ei in poly:
-        if (ei > e) != (ej > e) and n < (nj - ni) * (e - ei) / (ej - ei) + ni:
-            inside = not inside
-        nj, ej = ni, ei
-    return inside

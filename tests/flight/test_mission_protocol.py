@@ -205,7 +205,7 @@ def test_upload_download_round_trip(gcs: Gcs) -> None:
     assert all(same(a, b) for a, b in zip(fence, g.download(1)))
     assert len(g.download(2)) == 1 and len(g.download(0)) == 5
     # MISSION_CURRENT: 5 items, not started; MISSION_SET_CURRENT answered with the new seq
-    cur = g.ep.missions.current_message()
+    cur = g.ep.services["missions"].current_message()
     assert (cur.seq, cur.total, cur.mission_state) == (0, 5, M.MISSION_STATE_NOT_STARTED)
     g.send(g.mav.mission_set_current_encode(1, 1, 2))
     assert g.wait_for("MISSION_CURRENT").seq == 2
@@ -280,7 +280,7 @@ def test_clear_all_per_type(gcs: Gcs) -> None:
     assert ack.type == M.MAV_MISSION_ACCEPTED and ack.mission_type == 0
     assert g.cmd.mission == [] and g.download(0) == []
     assert len(g.download(1)) == 1                   # the fence is another store
-    cur = g.ep.missions.current_message()
+    cur = g.ep.services["missions"].current_message()
     assert cur.mission_state == M.MISSION_STATE_NO_MISSION and cur.total == 0xFFFF
     g.send(g.mav.mission_clear_all_encode(1, 1, M.MAV_MISSION_TYPE_ALL))
     assert g.wait_for("MISSION_ACK").mission_type == M.MAV_MISSION_TYPE_ALL
@@ -322,7 +322,7 @@ def test_mission_flown_every_item_reached_rtl_lands(gcs: Gcs) -> None:
 
 def test_fence_polygon_breach_in_flight(gcs: Gcs) -> None:
     g = gcs
-    ms = g.ep.missions
+    ms = g.ep.services["missions"]
     corners = [(-15, -15), (15, -15), (15, 15), (-15, 15)]
     fence = [g.item(k, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, n, e, 0.0,
                     params=(4.0, 0, 0, 0), mission_type=1) for k, (n, e) in enumerate(corners)]
@@ -406,7 +406,7 @@ def test_missing_item_rerequested_then_timeout(gcs: Gcs) -> None:
     assert ack is not None and ack.type == M.MAV_MISSION_OPERATION_CANCELLED
     assert len(msgs) == 1 + MAX_RETRIES and all(m.seq == 0 for m in msgs)
     assert (g.sim.now_us - t0) >= (MAX_RETRIES + 1) * RETRY_US
-    assert g.cmd.mission == new and not g.ep.missions.upload_in_progress
+    assert g.cmd.mission == new and not g.ep.services["missions"].upload_in_progress
 
 
 def test_new_upload_while_flying_mission_restarts_from_item_0(gcs: Gcs) -> None:

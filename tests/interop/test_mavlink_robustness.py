@@ -315,7 +315,7 @@ def run_flood() -> dict:
     """A vehicle hovering at 5 m that receives the 20,000-frame flood; what happened."""
     v = Vehicle()
     v.hover(5.0)
-    handled = sorted(v.ep._handlers)
+    handled = v.ep.handled_messages()
     frames, stats = make_flood(handled, N_FRAMES)
     # hold position: the mean true position over the last second before the flood
     hold = []
