@@ -23,9 +23,10 @@ from pymavlink.dialects.v20 import common as C
 from ftcstack.config import load_airframe
 from ftcstack.mavlink import dialect as dialect_pkg
 from ftcstack.mavlink.dialect import ftcstack_v20 as D
-from ftcstack.mavlink.endpoint import DEFAULT_STREAMS_HZ
+from ftcstack.mavlink.endpoint import DEFAULT_STREAMS_HZ, MavlinkEndpoint
 from ftcstack.mavlink.links import MemoryLink
 from ftcstack.harness.sitl import SitlVehicle
+from ftcstack.params import PARAMS, ParamRouter, ParamStore
 from ftcstack.topics import LandedState, NavState, px4_custom_mode
 
 NAN = float("nan")
@@ -711,6 +712,69 @@ HEALTH_BITS = {
     "battery": C.MAV_SYS_STATUS_SENSOR_BATTERY, "fence": C.MAV_SYS_STATUS_GEOFENCE,
     "ahrs": C.MAV_SYS_STATUS_AHRS, "prearm": C.MAV_SYS_STATUS_PREARM_CHECK,
 }
+
+
+def _flagged_store(*names: str) -> ParamStore:
+    """A ParamStore whose table flags ``names`` reboot_required (the shipped table unchanged)."""
+    table = tuple(dataclasses.replace(p, reboot_required=p.name in names) for p in PARAMS)
+    return ParamStore(table)
+
+
+def test_param_set_of_a_reboot_required_param_is_stored_echoed_and_warned() -> None:
+    """PX4 semantics: the value is stored and echoed at once, a STATUSTEXT WARNING says it acts
+    after a reboot; a parameter without the flag gets no such text."""
+    sim = SitlVehicle(load_airframe("quad_x4"), params=_flagged_store("SYS_AUTOSTART"))
+    link = MemoryLink()
+    sim.attach_mavlink([link], sysid=1)
+    gcs = D.MAVLink(None, srcSystem=GCS_SYS, srcComponent=GCS_COMP)
+    parser = D.MAVLink(None)
+
+    def set_and_reply(name: bytes, value: float, ptype: int) -> list:
+        link.inject(gcs.param_set_encode(1, 1, name, value, ptype).pack(gcs))
+        sim.tick()
+        return [m for b in link.take() for m in parser.parse_buffer(b) or []]
+
+    sim.tick()
+    link.take()
+    replies = set_and_reply(b"SYS_AUTOSTART", _int_as_float(4001), C.MAV_PARAM_TYPE_INT32)
+    echo = [m for m in replies if m.get_type() == "PARAM_VALUE"]
+    assert [(_pname(m), _float_as_int(m.param_value)) for m in echo] == [("SYS_AUTOSTART", 4001)]
+    assert sim.params["SYS_AUTOSTART"] == 4001
+    texts = [(m.severity, m.text) for m in replies if m.get_type() == "STATUSTEXT"]
+    assert texts == [(C.MAV_SEVERITY_WARNING, "SYS_AUTOSTART: reboot required to take effect")]
+    replies = set_and_reply(b"MPC_XY_CRUISE", 6.0, C.MAV_PARAM_TYPE_REAL32)
+    assert not [m for m in replies if m.get_type() == "STATUSTEXT"]
+    # refused (out of range): no reboot text, the old value echoed
+    replies = set_and_reply(b"SYS_AUTOSTART", _int_as_float(-5), C.MAV_PARAM_TYPE_INT32)
+    assert [_float_as_int(m.param_value) for m in replies if m.get_type() == "PARAM_VALUE"] == [4001]
+    assert not any("reboot required" in m.text for m in replies if m.get_type() == "STATUSTEXT")
+
+
+def test_endpoint_reads_its_params_through_param_stages() -> None:
+    """SYS_FAILURE_EN, COM_DL_LOSS_T and MIS_TAKEOFF_ALT reach the link only through its
+    ParamStages' configure: registered in a given router, re-derived on a change, the same
+    derived state as a freshly built endpoint; the endpoint leaves a router it was given open."""
+    sim = SitlVehicle(load_airframe("quad_x4"))
+    router = ParamRouter(sim.params)
+    ep = MavlinkEndpoint(sim, [MemoryLink()], router=router)
+    roles = {"mavlink.endpoint", "mavlink.datalink", "mavlink.missions"}
+    assert set(ep.param_stages()) == roles == set(router.stages())
+    assert router.readers("SYS_FAILURE_EN") == ["mavlink.endpoint"]
+    assert router.readers("COM_DL_LOSS_T") == ["mavlink.datalink"]
+    assert router.readers("MIS_TAKEOFF_ALT") == ["mavlink.missions"]
+    assert ep.settings.failure_injection_enabled is False
+    for name, value in (("SYS_FAILURE_EN", 1), ("COM_DL_LOSS_T", 4.0), ("MIS_TAKEOFF_ALT", 7.0)):
+        assert sim.params.set(name, value) is None
+    fresh = MavlinkEndpoint(sim, [MemoryLink()])          # its own router
+    for role, stage in ep.param_stages().items():
+        assert stage.derived_state() == fresh.param_stages()[role].derived_state(), role
+    assert ep.settings.failure_injection_enabled is True
+    listeners = sim.params.listener_count
+    fresh.close()
+    assert sim.params.listener_count == listeners - 1
+    ep.close()
+    assert sim.params.listener_count == listeners - 1     # the given router stays
+    router.close()
 
 
 def _health(g: Gcs) -> tuple[int, int, int]:
