@@ -187,23 +187,18 @@ def test_fleet_goal_cli_reaches_a_member_and_bad_input_is_refused(tmp_path: Path
 
 def test_mavlink_fleet_goal_denied_outside_a_fleet_and_on_bad_flags() -> None:
     from ftcstack.mavlink import commands
-    from ftcstack.mavlink.commands import DENIED, _fleet_goal
+    from ftcstack.mavlink.adapters import SitlMultirotorAdapter
+    from ftcstack.mavlink.commands import DENIED, fleet_goal
     hub, sims = _fleet(1)
-
-    class _Ep:
-        ap = sims[0].autopilot
-
-        @staticmethod
-        def home_alt_amsl() -> float:
-            return 488.0
+    view = SitlMultirotorAdapter(sims[0])
     nan = math.nan
-    assert _fleet_goal(_Ep, [3.5, 0, 0, 0, nan, nan, nan], None)[0] == DENIED
-    assert _fleet_goal(_Ep, [2, 0, 0, 0, nan, nan, nan], None) == (
+    assert fleet_goal(view, [3.5, 0, 0, 0, nan, nan, nan], None)[0] == DENIED
+    assert fleet_goal(view, [2, 0, 0, 0, nan, nan, nan], None) == (
         DENIED, "Fleet goal denied: rendezvous latitude/longitude missing or out of range")
-    res, text = _fleet_goal(_Ep, [1 | 2, 1, 0, 0, 47.3978, 8.5456, nan], None)
+    res, text = fleet_goal(view, [1 | 2, 1, 0, 0, 47.3978, 8.5456, nan], None)
     assert res == commands.ACCEPTED and text == "Fleet goal: velocity, rendezvous"
     g = hub.goal
     assert g.issuer == 1 and g.pos_ned_m[0] == pytest.approx(6.5, abs=0.2)
     sims[0].autopilot.attach_fleet(None)
-    res, text = _fleet_goal(_Ep, [1, 1, 0, 0, nan, nan, nan], None)
+    res, text = fleet_goal(view, [1, 1, 0, 0, nan, nan, nan], None)
     assert res == DENIED and "not in a fleet" in text
