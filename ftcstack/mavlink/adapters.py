@@ -30,17 +30,31 @@ The only place the ground link touches a vehicle. What is read (all public attri
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
 from ftcstack.fleet.encoding import encode_goal
 from ftcstack.mavlink.vehicle_view import BatteryPack, FlightState, OrbitState
 from ftcstack.params import ParamStore
-from ftcstack.topics import (ActuatorCommand, AttitudeSetpoint, BaroSample, BatteryHealth,
-                             BatteryReading, EscTelemetry, FaultReport, GpsSample, MagSample, NavState,
-                             ReliabilityReport, SensorFrame, StateEstimate, TrajectorySetpoint,
-                             VehicleStatus)
+from ftcstack.topics import (
+    ActuatorCommand,
+    AttitudeSetpoint,
+    BaroSample,
+    BatteryHealth,
+    BatteryReading,
+    EscTelemetry,
+    FaultReport,
+    GpsSample,
+    MagSample,
+    NavState,
+    ReliabilityReport,
+    SensorFrame,
+    StateEstimate,
+    TrajectorySetpoint,
+    VehicleStatus,
+)
 
 #: the papers' rigs' place: PX4 SITL's default home (lat deg, lon deg, alt AMSL m)
 PLANT_HOME = (47.397742, 8.545594, 488.0)

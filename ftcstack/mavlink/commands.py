@@ -12,7 +12,7 @@ Every handler is idempotent, so a retried command (MAVSDK resends after 0.5 s) i
 from __future__ import annotations
 
 import math
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 from pymavlink.dialects.v20 import common as M

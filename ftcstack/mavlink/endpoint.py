@@ -28,8 +28,9 @@ from __future__ import annotations
 import logging
 import math
 import struct
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any, Callable, Generic, Mapping
+from typing import Any, Generic
 
 from pymavlink.dialects.v20 import common as M
 
@@ -37,13 +38,30 @@ from ftcstack.mavlink.commands import CORE_COMMANDS
 from ftcstack.mavlink.links import Link
 from ftcstack.mavlink.multirotor import MULTIROTOR_PROFILE
 from ftcstack.mavlink.telemetry import DEFAULT_STREAMS_HZ
-from ftcstack.mavlink.wire import (AUTOPILOT_COMPID, MODE_BY_MAIN_SUB, Builder, CommandHandler,
-                                   EndpointSettings, LinkState, Service, V, VehicleProfile,
-                                   event_severity, float_as_int, int_as_float)
+from ftcstack.mavlink.wire import (
+    AUTOPILOT_COMPID,
+    MODE_BY_MAIN_SUB,
+    Builder,
+    CommandHandler,
+    EndpointSettings,
+    LinkState,
+    Service,
+    V_co,
+    VehicleProfile,
+    event_severity,
+    float_as_int,
+    int_as_float,
+)
 from ftcstack.params import Param, ParamRouter, ParamStage, ParamStore
 
-__all__ = ["MavlinkEndpoint", "DEFAULT_STREAMS_HZ", "MODE_BY_MAIN_SUB", "event_severity",
-           "LinkState", "MAX_BYTES_PER_TICK"]
+__all__ = [
+    "DEFAULT_STREAMS_HZ",
+    "MAX_BYTES_PER_TICK",
+    "MODE_BY_MAIN_SUB",
+    "LinkState",
+    "MavlinkEndpoint",
+    "event_severity",
+]
 
 log = logging.getLogger(__name__)
 
@@ -56,7 +74,7 @@ INT_PARAM_TYPES = (M.MAV_PARAM_TYPE_INT32, M.MAV_PARAM_TYPE_UINT32, M.MAV_PARAM_
 Handler = Callable[[Any, LinkState], None]
 
 
-class MavlinkEndpoint(ParamStage, Generic[V]):
+class MavlinkEndpoint(ParamStage, Generic[V_co]):
     """MAVLink for one vehicle of the kind ``profile`` describes (default: a
     :class:`ftcstack.harness.sitl.SitlVehicle` multirotor). ``router``: the composition root's
     :class:`~ftcstack.params.ParamRouter` to register the endpoint's parameter stages in; None
@@ -67,10 +85,10 @@ class MavlinkEndpoint(ParamStage, Generic[V]):
 
     def __init__(self, vehicle: Any, links: list[Link], sysid: int = 1,
                  params_path: str | Path | None = None,
-                 profile: VehicleProfile[V] = MULTIROTOR_PROFILE,
+                 profile: VehicleProfile[V_co] = MULTIROTOR_PROFILE,
                  router: ParamRouter | None = None) -> None:
         self.profile = profile
-        self.view: V = profile.make_view(vehicle)
+        self.view: V_co = profile.make_view(vehicle)
         self.params: ParamStore = self.view.params
         self.sysid = sysid
         self.mav = M.MAVLink(None, srcSystem=sysid, srcComponent=AUTOPILOT_COMPID)

@@ -225,9 +225,7 @@ def to_commander(it: RawItem, v: MultirotorView, takeoff_alt_m: float) -> Missio
         d = nan                                       # fly there at the current height
     yaw = math.radians(it.param4) if kind == "waypoint" and math.isfinite(it.param4) else nan
     hold = 0.0
-    if kind == "waypoint" and math.isfinite(it.param1):
-        hold = it.param1
-    elif kind == "loiter_time":
+    if kind == "waypoint" and math.isfinite(it.param1) or kind == "loiter_time":
         hold = it.param1
     acc = it.param2 if kind == "waypoint" and math.isfinite(it.param2) and it.param2 > 0 else nan
     return MissionItem((n, e, d), yaw_rad=yaw, hold_s=hold, kind=kind, acceptance_m=acc)
@@ -243,7 +241,7 @@ class FenceZones:
     excl_circles: list[tuple[float, float, float]] = field(default_factory=list)
 
     @classmethod
-    def place(cls, items: list[RawItem], v: MultirotorView) -> "FenceZones":
+    def place(cls, items: list[RawItem], v: MultirotorView) -> FenceZones:
         zones = cls()
         alt0 = v.origin_alt_amsl_m()
         poly: list[tuple[float, float]] = []

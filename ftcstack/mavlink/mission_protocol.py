@@ -37,14 +37,26 @@ link: it reads the vehicle only through its
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 from pymavlink.dialects.v20 import common as M
 
-from ftcstack.mavlink.mission_items import (ACCEPTED, FENCE, GLOBAL_FRAMES, MISSION, TYPE_ALL,
-                                            TYPE_NAMES, TYPES, FenceZones, RawItem, Upload,
-                                            check_item, to_commander)
+from ftcstack.mavlink.mission_items import (
+    ACCEPTED,
+    FENCE,
+    GLOBAL_FRAMES,
+    MISSION,
+    TYPE_ALL,
+    TYPE_NAMES,
+    TYPES,
+    FenceZones,
+    RawItem,
+    Upload,
+    check_item,
+    to_commander,
+)
 from ftcstack.mavlink.vehicle_view import MultirotorView
 from ftcstack.mavlink.wire import Builder, LinkContext, LinkState
 from ftcstack.params import ParamStage

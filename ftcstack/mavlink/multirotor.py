@@ -5,8 +5,9 @@ streams and messages (:mod:`ftcstack.mavlink.telemetry`), and services: the data
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 from pymavlink.dialects.v20 import common as M
 

@@ -7,7 +7,8 @@ through the vehicle's :class:`~ftcstack.mavlink.vehicle_view.MultirotorView`
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from pymavlink.dialects.v20 import common as M
@@ -28,7 +29,7 @@ def local_target(now_us: int, type_mask: int, pos: tuple, vel: tuple, acc: tuple
                  yaw_rate: float) -> TrajectorySetpoint:
     """A TrajectorySetpoint from POSITION_TARGET fields: ignored (type_mask) or non-finite
     components are NaN (= not controlled)."""
-    ignore = lambda bit: bool(type_mask & bit)  # noqa: E731
+    ignore = lambda bit: bool(type_mask & bit)
     nan = float("nan")
     pos_v = np.array([nan] * 3 if ignore(7) else [finite(v, nan) for v in pos])
     vel_v = np.array([nan] * 3 if ignore(7 << 3) else [finite(v, nan) for v in vel])

@@ -22,8 +22,9 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from pymavlink.dialects.v20 import common as M
 
@@ -32,8 +33,15 @@ from ftcstack.mavlink.adapters import PLANT_HOME, PlantRigAdapter
 from ftcstack.mavlink.endpoint import MavlinkEndpoint
 from ftcstack.mavlink.links import Link
 from ftcstack.mavlink.vehicle_view import PlantView
-from ftcstack.mavlink.wire import (Builder, CommandHandler, LinkContext, LinkState,
-                                   MessageHandler, VehicleProfile, one_or_many)
+from ftcstack.mavlink.wire import (
+    Builder,
+    CommandHandler,
+    LinkContext,
+    LinkState,
+    MessageHandler,
+    VehicleProfile,
+    one_or_many,
+)
 from ftcstack.params import ParamRouter
 
 Ctx = LinkContext[PlantView]
@@ -222,7 +230,7 @@ PLANT_PROFILE: VehicleProfile[PlantView] = VehicleProfile(
 )
 
 
-def PlantMavlinkEndpoint(vehicle: Any, links: list[Link], sysid: int = 1,  # noqa: N802 - factory
+def PlantMavlinkEndpoint(vehicle: Any, links: list[Link], sysid: int = 1,
                          params_path: str | Path | None = None,
                          router: ParamRouter | None = None) -> MavlinkEndpoint[PlantView]:
     """The endpoint of a :class:`ftcstack.harness.plant_sitl.PlantSitlVehicle`."""

@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from pymavlink.dialects.v20 import common as M
@@ -25,8 +26,20 @@ from ftcstack.frames import isa_altitude_m, to_dcm
 from ftcstack.mavlink import telemetry_power as power
 from ftcstack.mavlink.dialect import ftcstack_v20 as D
 from ftcstack.mavlink.vehicle_view import MultirotorView
-from ftcstack.mavlink.wire import (FLIGHT_SW_VERSION, I16, I32, NAN, SENSOR_BITS, U16, U32,
-                                   Builder, LinkContext, f32, heading_cdeg, wire_int)
+from ftcstack.mavlink.wire import (
+    FLIGHT_SW_VERSION,
+    I16,
+    I32,
+    NAN,
+    SENSOR_BITS,
+    U16,
+    U32,
+    Builder,
+    LinkContext,
+    f32,
+    heading_cdeg,
+    wire_int,
+)
 from ftcstack.topics import NavState, px4_custom_mode
 
 Ctx = LinkContext[MultirotorView]

@@ -265,9 +265,9 @@ def esc_info(ep: Ctx) -> Any:
 NAMED_VALUES_DOC = (
     ("EFFn", "FaultReport.effectiveness[n-1]: online effectiveness estimate, 0 dead .. 1 healthy"),
     ("EFAn", "FaultReport.effectiveness_accepted[n-1]: what the mixer uses"),
-    ("AEFF", "FaultReport.saturation_depth_eff: a_eff, the effective saturation depth of "
-             "Zhu et al., 'Direct Fault Tolerant RLV Attitude Control - A Singular Perturbation "
-             "Approach', AIAA GNC 2002"),
+    ("AEFF", ("FaultReport.saturation_depth_eff: a_eff, the effective saturation depth of "
+              "Zhu et al., 'Direct Fault Tolerant RLV Attitude Control - A Singular Perturbation "
+              "Approach', AIAA GNC 2002")),
     ("KEFF", "FaultReport.cutback_gain: K_eff"),
     ("RSTAT", "FaultReport.residual_stat: normalised residual (NIS/dof, ~1 healthy)"),
     ("RG", "ReliabilityReport.system_reliability: R_g(t)"),

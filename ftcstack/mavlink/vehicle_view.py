@@ -10,16 +10,31 @@ never touches a vehicle any other way.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Protocol
+from typing import Protocol
 
 import numpy as np
 
 from ftcstack.params import ParamStore
-from ftcstack.topics import (ActuatorCommand, AttitudeSetpoint, BaroSample, BatteryHealth,
-                             BatteryReading, EscTelemetry, FaultReport, GpsSample, LandedState, MagSample,
-                             NavState, ReliabilityReport, SensorFrame, StateEstimate,
-                             TrajectorySetpoint, VehicleStatus)
+from ftcstack.topics import (
+    ActuatorCommand,
+    AttitudeSetpoint,
+    BaroSample,
+    BatteryHealth,
+    BatteryReading,
+    EscTelemetry,
+    FaultReport,
+    GpsSample,
+    LandedState,
+    MagSample,
+    NavState,
+    ReliabilityReport,
+    SensorFrame,
+    StateEstimate,
+    TrajectorySetpoint,
+    VehicleStatus,
+)
 
 
 @dataclass(frozen=True, slots=True)

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Callable, Generic, Mapping, Protocol, TypeVar
+from typing import Any, Generic, Protocol, TypeVar
 
 from pymavlink.dialects.v20 import common as M
 
@@ -165,14 +166,14 @@ class EndpointSettings:
     failure_injection_enabled: bool      # SYS_FAILURE_EN = 1: MAV_CMD_INJECT_FAILURE accepted
 
 
-V = TypeVar("V", bound=VehicleView, covariant=True)
+V_co = TypeVar("V_co", bound=VehicleView, covariant=True)
 
 
-class LinkContext(Protocol[V]):
+class LinkContext(Protocol[V_co]):
     """The endpoint as command handlers, message builders and services see it."""
 
     @property
-    def view(self) -> V: ...
+    def view(self) -> V_co: ...
     @property
     def mav(self) -> Any: ...                   # the pymavlink MAVLink object (encoders, seq)
     @property
@@ -192,7 +193,7 @@ class LinkContext(Protocol[V]):
 
 #: (endpoint, link it came on, params 1..7, COMMAND_INT frame or None) -> (MAV_RESULT, reason);
 #: a None result sends no COMMAND_ACK
-CommandHandler = Callable[[Any, LinkState, list[float], "int | None"], "tuple[int | None, str]"]
+CommandHandler = Callable[[Any, LinkState, list[float], int | None], tuple[int | None, str]]
 #: (endpoint) -> a message (or :class:`MultiFrame`), None when there is nothing to say yet
 Builder = Callable[[Any], Any]
 #: (endpoint, message, link it came on)
@@ -215,13 +216,13 @@ class Service(Protocol):
 
 
 @dataclass(frozen=True)
-class VehicleProfile(Generic[V]):
+class VehicleProfile(Generic[V_co]):
     """What one vehicle kind adds to the endpoint core: its view adapter, the MAV_CMDs it
     handles, the messages it accepts, the streams it sends by default (Hz) and the messages it
     builds (streams and on request), and its services."""
 
     name: str
-    make_view: Callable[[Any], V]
+    make_view: Callable[[Any], V_co]
     commands: Mapping[int, CommandHandler]
     messages: Mapping[str, MessageHandler]
     streams_hz: Mapping[int, float]

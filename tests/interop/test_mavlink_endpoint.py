@@ -918,3 +918,24 @@ def test_tlog_is_readable_by_pymavlink_and_mavlogdump(tmp_path: Path) -> None:
     assert out.returncode == 0, out.stderr[-500:]
     lines = [ln for ln in out.stdout.splitlines() if ln.strip()]
     assert len(lines) == expected
+
+
+def _protocol_members(proto: type) -> set[str]:
+    names: set[str] = set()
+    for klass in proto.__mro__:
+        if klass.__module__ == "ftcstack.mavlink.vehicle_view":
+            names |= {n for n in vars(klass) if not n.startswith("_")}
+            names |= set(getattr(klass, "__annotations__", {}))
+    return names
+
+
+def test_view_adapters_implement_their_protocols() -> None:
+    """Every topic and request of MultirotorView / PlantView exists on its adapter (the
+    endpoint reaches a vehicle only through them)."""
+    from ftcstack.mavlink.adapters import PlantRigAdapter, SitlMultirotorAdapter
+    from ftcstack.mavlink.vehicle_view import MultirotorView, PlantView
+    for proto, adapter in ((MultirotorView, SitlMultirotorAdapter), (PlantView, PlantRigAdapter)):
+        members = _protocol_members(proto)
+        assert {"mav_type", "params", "drain_events", "home_global"} <= members
+        missing = sorted(m for m in members if not hasattr(adapter, m))
+        assert not missing, (adapter.__name__, missing)
