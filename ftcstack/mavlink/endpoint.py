@@ -136,7 +136,7 @@ class MavlinkEndpoint(ParamStage, Generic[V_co]):
                        ) -> dict[str, list[Handler]]:
         """message type -> handlers, in order: the core's, the profile's, the services'."""
         table: dict[str, list[Handler]] = {
-            "HEARTBEAT": [], "COMMAND_LONG": [self._on_command_long],
+            "COMMAND_LONG": [self._on_command_long],
             "COMMAND_INT": [self._on_command_int],
             "PARAM_REQUEST_LIST": [self._on_param_request_list],
             "PARAM_REQUEST_READ": [self._on_param_request_read],
@@ -242,8 +242,7 @@ class MavlinkEndpoint(ParamStage, Generic[V_co]):
         fields = msg.fieldnames
         if "target_system" in fields and msg.target_system not in (0, self.sysid):
             return                       # for another vehicle
-        if "target_component" in fields and msg.target_component not in (0, AUTOPILOT_COMPID) \
-                and mtype != "HEARTBEAT":
+        if "target_component" in fields and msg.target_component not in (0, AUTOPILOT_COMPID):
             return
         try:
             for handler in handlers:
