@@ -1,4 +1,4 @@
-"""Battery over MAVLink (issue 5): BATTERY_STATUS, SYS_STATUS's battery fields and BATTERY_INFO
+"""Battery over MAVLink: BATTERY_STATUS, SYS_STATUS's battery fields and BATTERY_INFO
 from the battery monitor's BatteryHealth, the battery parameters through the parameter protocol,
 the battery STATUSTEXTs; in process (MemoryLink, lockstep, a pymavlink parser of the project
 dialect), and against a launched vehicle with MAVSDK's telemetry.battery() and pymavlink's
@@ -19,7 +19,7 @@ from mavsdk.plugins.action import Action
 from mavsdk.plugins.telemetry import Telemetry
 from pymavlink import mavutil
 
-from conftest import wait_for
+from support.processes import wait_for
 from ftcstack.config import load_airframe
 from ftcstack.harness.flightlog import read_log
 from ftcstack.mavlink import telemetry
