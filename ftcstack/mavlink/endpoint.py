@@ -25,6 +25,7 @@ a command was asked. Its parameters (SYS_FAILURE_EN, and the services' own) are 
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import struct
@@ -80,7 +81,9 @@ class MavlinkEndpoint(ParamStage, Generic[V_co]):
     :class:`~ftcstack.params.ParamRouter` to register the endpoint's parameter stages in; None
     = the endpoint routes its own (closed by :meth:`close`)."""
 
-    PARAMS = ("SYS_FAILURE_EN",)
+    #: what the core reads; an endpoint's PARAMS add its services' (set per instance)
+    CORE_PARAMS = ("SYS_FAILURE_EN",)
+    PARAMS = CORE_PARAMS
     settings: EndpointSettings
 
     def __init__(self, vehicle: Any, links: list[Link], sysid: int = 1,
@@ -100,11 +103,13 @@ class MavlinkEndpoint(ParamStage, Generic[V_co]):
         self._tick_cache: dict[int, bytes] = {}   # packed stream messages of this tick
         self._tick_cache_us = -1
         self._statustext_id = 0
-        self.configure(self.params)
         self.services: dict[str, Service] = {}
-        for make in profile.services:
+        self.configure(self.params)
+        for make in profile.services:             # each configures itself when built
             service = make(self)
             self.services[service.name] = service
+        self.PARAMS = tuple(dict.fromkeys(self.CORE_PARAMS + tuple(
+            name for stage in self._service_stages() for name in stage.PARAMS)))
         self.commands: dict[int, CommandHandler] = {**CORE_COMMANDS, **profile.commands}
         self.builders: dict[int, Builder] = dict(profile.builders)
         self.streams_hz: dict[int, float] = dict(profile.streams_hz)
@@ -120,16 +125,26 @@ class MavlinkEndpoint(ParamStage, Generic[V_co]):
 
     # ------------------------------------------------------------------ parameters
     def configure(self, params: Mapping[str, float]) -> None:
+        """The core's settings, then each service's (the endpoint composes them: one stage)."""
         self.settings = EndpointSettings(int(params["SYS_FAILURE_EN"]) == 1)
+        for stage in self._service_stages():
+            stage.configure(params)
 
-    def param_stages(self) -> dict[str, ParamStage]:
-        """role -> stage of every parameter reader of the link (the core and its services)."""
-        out: dict[str, ParamStage] = {"mavlink.endpoint": self}
+    def derived_state(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"endpoint": dataclasses.asdict(self.settings)}
         for name, service in self.services.items():
             stage = service.param_stage()
             if stage is not None:
-                out[f"mavlink.{name}"] = stage
+                out[name] = stage.derived_state()
         return out
+
+    def _service_stages(self) -> list[ParamStage]:
+        stages = (service.param_stage() for service in self.services.values())
+        return [stage for stage in stages if stage is not None]
+
+    def param_stages(self) -> dict[str, ParamStage]:
+        """role -> stage for registration: the endpoint, reading for its services too."""
+        return {"mavlink": self}
 
     # ------------------------------------------------------------------ set-up
     def _handler_table(self, messages: Mapping[str, Callable[[Any, Any, LinkState], None]]
