@@ -782,6 +782,149 @@ def test_endpoint_reads_its_params_through_param_stages() -> None:
     assert plant.attach_mavlink([MemoryLink()]).PARAMS == ("SYS_FAILURE_EN",)
 
 
+def _health(g: Gcs) -> tuple[int, int, int]:
+    res, s = g.request(C.MAVLINK_MSG_ID_SYS_STATUS)
+    assert res == C.MAV_RESULT_ACCEPTED
+    return (s.onboard_control_sensors_present, s.onboard_control_sensors_enabled,
+            s.onboard_control_sensors_health)
+
+
+def _ok(bits: tuple[int, int, int], bit: int) -> bool:
+    present, enabled, health = bits
+    return bool(present & enabled & health & bit)
+
+
+def test_sys_status_all_healthy_on_the_ground() -> None:
+    g = Gcs()
+    g.tick(5)
+    assert not _ok(_health(g), HEALTH_BITS["prearm"])      # not armable before the EKF converged
+    g.wait_ready()
+    bits = _health(g)
+    for name, bit in HEALTH_BITS.items():
+        assert _ok(bits, bit), name
+    assert bits[0] == bits[1] == bits[2]                   # everything present is enabled and healthy
+
+
+@pytest.mark.parametrize("sensor,bit,then_prearm_off", [
+    ("gps", "gps", True),
+    ("mag", "mag", False),
+    ("baro", "baro", False),
+])
+def test_a_sensor_that_stops_turns_its_health_bit_off(monkeypatch, sensor: str, bit: str,
+                                                      then_prearm_off: bool) -> None:
+    g = Gcs()
+    g.wait_ready()
+    assert _ok(_health(g), HEALTH_BITS[bit])
+    monkeypatch.setattr(getattr(g.sim.plant, sensor), "poll", lambda *a, **k: None)
+    g.run_s(1.5)
+    bits = _health(g)
+    assert not _ok(bits, HEALTH_BITS[bit]) and bits[0] & HEALTH_BITS[bit]    # present, not healthy
+    assert _ok(bits, HEALTH_BITS["gyro"]) and _ok(bits, HEALTH_BITS["accel"])
+    if then_prearm_off:              # without GPS the horizontal estimate decays: not armable
+        g.run_s(8.0)
+        assert not _ok(_health(g), HEALTH_BITS["prearm"])
+        assert g.result(C.MAV_CMD_COMPONENT_ARM_DISARM, 1) == C.MAV_RESULT_TEMPORARILY_REJECTED
+
+
+def test_sys_status_geofence_bit_follows_a_breach() -> None:
+    g = Gcs()
+    g.hover(4.0)
+    assert _ok(_health(g), HEALTH_BITS["fence"])
+    g.sim.params.set("GF_ACTION", 1)            # warning only
+    g.sim.params.set("GF_MAX_VER_DIST", 2.0)
+    msgs = g.run_s(0.5)
+    assert not _ok(_health(g), HEALTH_BITS["fence"])
+    assert any("eofence" in t for t in g.statustexts(msgs))
+
+
+# --------------------------------------------------------------------------- TIMESYNC, FTP
+
+
+def test_timesync_is_answered_in_the_same_tick() -> None:
+    g = Gcs()
+    g.tick(100)
+    g.send(g.mav.timesync_encode(0, 123456789))
+    replies = [m for m in g.tick() if m.get_type() == "TIMESYNC"]
+    assert len(replies) == 1 and replies[0].ts1 == 123456789
+    assert replies[0].tc1 == g.sim.now_us * 1000                 # vehicle clock, ns
+    g.send(g.mav.timesync_encode(5, 42))                          # a reply, not a request
+    assert not [m for m in g.tick() if m.get_type() == "TIMESYNC"]
+
+
+def test_ftp_gets_a_fast_nak() -> None:
+    g = Gcs()
+    g.tick(3)
+    payload = bytearray(251)
+    path = b"@PARAM/param.pck"
+    struct.pack_into("<HBBBBBBI", payload, 0, 7, 0, 4, len(path), 0, 0, 0, 0)  # seq 7, OpenFileRO
+    payload[12:12 + len(path)] = path
+    g.send(g.mav.file_transfer_protocol_encode(0, 1, 1, list(payload)))
+    naks = [m for m in g.tick() if m.get_type() == "FILE_TRANSFER_PROTOCOL"]
+    assert len(naks) == 1
+    p = bytes(naks[0].payload)
+    seq, session, opcode, size, req_opcode = struct.unpack_from("<HBBBB", p, 0)
+    assert (seq, opcode, req_opcode, p[12]) == (8, 129, 4, 10)         # NAK, FileNotFound
+    assert (naks[0].target_system, naks[0].target_component) == (GCS_SYS, GCS_COMP)
+
+
+# --------------------------------------------------------------------------- tlog
+
+
+def _tlog_records(path: Path) -> list[bytes]:
+    data = path.read_bytes()
+    parser = D.MAVLink(None)
+    parser.robust_parsing = True
+    out, i = [], 0
+    while i < len(data):
+        i += 8
+        msg = None
+        while msg is None and i < len(data):
+            msg = parser.parse_char(data[i:i + 1])
+            i += 1
+        if msg is not None:
+            out.append(msg)
+    return out
+
+
+def test_tlog_is_readable_by_pymavlink_and_mavlogdump(tmp_path: Path) -> None:
+    from pymavlink import mavutil
+    tlog = tmp_path / "link.tlog"
+    g = Gcs("octo_x8_coax", tlog=tlog)           # octo: ESC_* come two frames per send
+    received = received_hb = 0
+    for k in range(750):
+        if k % 125 == 0:
+            g.send(g.mav.heartbeat_encode(C.MAV_TYPE_GCS, C.MAV_AUTOPILOT_INVALID, 0, 0, 0))
+        msgs = g.tick()
+        received += len(msgs)
+        received_hb += sum(m.get_type() == "HEARTBEAT" for m in msgs)
+    ack, replies = g.command(C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1)
+    received += len(replies)
+    g.ep.close()
+    expected = received + g.sent_frames
+    conn = mavutil.mavlink_connection(str(tlog))
+    types: dict[str, int] = {}
+    while (m := conn.recv_match()) is not None:
+        types[m.get_type()] = types.get(m.get_type(), 0) + 1
+    conn.close()
+    assert "BAD_DATA" not in types
+    assert sum(types.values()) == expected
+    assert types["HEARTBEAT"] == 6 + received_hb and types["COMMAND_LONG"] == 1
+    # with the project dialect every record decodes, ESC_STATUS included
+    ours = _tlog_records(tlog)
+    assert len(ours) == expected
+    esc = [m.index for m in ours if m.get_type() == "ESC_STATUS"]
+    assert esc and esc.count(0) == esc.count(4) == len(esc) // 2      # one record per frame
+    assert types["UNKNOWN_291"] == len(esc)           # plain pymavlink: counted, not decoded
+    # pymavlink installs mavlogdump.py beside the interpreter (the venv's bin/) or on PATH
+    beside = Path(sys.executable).parent / "mavlogdump.py"
+    exe = str(beside) if beside.exists() else shutil.which("mavlogdump.py")
+    assert exe is not None, "mavlogdump.py (pymavlink's script) not found"
+    out = subprocess.run([exe, str(tlog)], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr[-500:]
+    lines = [ln for ln in out.stdout.splitlines() if ln.strip()]
+    assert len(lines) == expected
+
+
 def _protocol_members(proto: type) -> set[str]:
     names: set[str] = set()
     for klass in proto.__mro__:
