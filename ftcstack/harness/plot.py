@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ftcstack.log_fields import FAULT_REPORT_SENSORS as SENSOR_NAMES
+
 
 
 def _save(fig, out: Path, dpi: int) -> Path:  # noqa: ANN001 - a matplotlib Figure
@@ -123,7 +125,6 @@ def plot_scenario(result, png_path: str | Path) -> Path:  # noqa: ANN001 - scena
     ax.legend(ncol=8, fontsize=6, loc="lower left")
 
     ax = axes[3]
-    from ftcstack.harness.scenario import SENSOR_NAMES
     units = [f"motor{i + 1}" for i in range(n)] + list(SENSOR_NAMES) + ["detected"]
     masks = [tr.iso_act[:, i] for i in range(n)] + [tr.iso_sen[:, j] for j in range(len(SENSOR_NAMES))] \
         + [tr.detected]

@@ -119,34 +119,11 @@ def _plot(path: Path, free: dict, unrec: dict, rec: dict, thr: float, k_fault: i
     plt.close(fig)
 
 
-def run(seed: int = 0, out: str | Path = Path("runs/scenario") / f"{NAME}_s0",
-        table: PlantTable | str = "uuv_npsteering") -> dict:
-    """The scenario: metrics.json + PNG in ``out``; returns {"metrics", "checks", "png"}."""
-    t0 = time.perf_counter()
-    tab = load_plant_table(table) if isinstance(table, str) else table
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    k_fault = int(tab["fault_sample"])
-    gamma_true = float(tab["fault_gamma"])
-    psi_ref = math.radians(float(tab["psi_ref_deg"]))
-    free = simulate(tab, seed, fault=False, ftc=True)
-    unrec = simulate(tab, seed, fault=True, ftc=False)
-    rec = simulate(tab, seed, fault=True, ftc=True)
-    st: UUVSteeringFTC = rec["stack"]
-    thr = st.threshold
-    # the model: ZOH of the continuous matrices vs the paper's printed discrete ones
-    a_d, b_d = zoh(np.array(tab["a_c"]), np.array(tab["b_c"]), float(tab["ts_s"]))
-    zoh_err_a = float(np.abs(a_d - tab["a_d_printed"]).max())
-    zoh_err_b = float(np.abs(b_d - tab["b_d_printed"]).max())
+def _eigen_metrics(tab: PlantTable, st: UUVSteeringFTC, rec: dict, a_d: np.ndarray,
+                   b_d: np.ndarray) -> dict:
+    """Gains and closed-loop eigenvalues: nominal, the reconfigured design, the true faulty
+    plant with and without reconfiguration, the paper's printed gains."""
     eigs = np.sort(np.array(tab["eig_desired"], dtype=float))
-    # FDD
-    first = first_over(rec["residual"], thr)
-    first_after = first_over(rec["residual"], thr, start=k_fault + 1)
-    pre_max = float(rec["residual"][:k_fault + 1].max())
-    free_max = float(free["residual"].max())
-    g2 = rec["gamma"][:, 1]
-    k_est = k_fault + 50
-    # eigenstructure
     g_hat = st.gamma_used.copy()
     b_f_hat = st.b * (1.0 - g_hat)
     eig_design = np.sort(np.linalg.eigvals(st.a + b_f_hat @ st.k).real)
@@ -155,25 +132,7 @@ def run(seed: int = 0, out: str | Path = Path("runs/scenario") / f"{NAME}_s0",
     eig_nominal = np.sort(np.linalg.eigvals(st.a + st.b @ st.k_nom).real)
     eig_unrec_true = np.sort(np.linalg.eigvals(a_true + b_true_f @ st.k_nom).real)
     eig_paper = np.sort_complex(np.linalg.eigvals(a_d + b_d @ np.array(tab["k_paper_printed"])))
-    ff_err = float(np.abs(b_f_hat @ st.kfwd - st.b @ st.kfwd_nom).max())
-    # heading
-    dev_rec = float(np.abs(rec["psi"] - free["psi"]).max() / psi_ref)
-    dev_unrec = float(np.abs(unrec["psi"] - free["psi"]).max() / psi_ref)
-    ts = 1.0 / st.tick_hz
-    names = list(FILTER_NAMES)
-    metrics = {
-        "seed": seed, "n_samples": int(rec["psi"].size), "fault_sample": k_fault,
-        "fault_gamma": gamma_true, "threshold": thr,
-        "zoh_max_err_A": zoh_err_a, "zoh_max_err_B": zoh_err_b,
-        "first_over_threshold_k": dict(zip(names, first)),
-        "first_over_after_fault_k": dict(zip(names, first_after)),
-        "detected_k": st.detected_k,
-        "isolated": None if st.isolated is None else COMPONENTS[st.isolated],
-        "isolated_k": st.isolated_k,
-        "prefault_max_residual": pre_max, "faultfree_run_max_residual": free_max,
-        "gamma_hat_a2_final": float(g2[-1]), f"gamma_hat_a2_k{k_est}": float(g2[k_est]),
-        "gamma_a2_max_err_from_k%d" % k_est: float(np.abs(g2[k_est:] - gamma_true).max()),
-        "gamma_hat_a1_max": float(rec["gamma"][:, 0].max()),
+    return {
         "reconfigured_k": st.reconfigured_k, "n_redesigns": st.n_redesigns,
         "gamma_used": float(g_hat[1]),
         "K_nominal": st.k_nom.round(6).tolist(), "Kfwd_nominal": st.kfwd_nom.round(6).tolist(),
@@ -185,8 +144,84 @@ def run(seed: int = 0, out: str | Path = Path("runs/scenario") / f"{NAME}_s0",
         "eig_true_max_err": float(np.abs(eig_true - eigs).max()),
         "eig_true_plant_not_reconfigured": eig_unrec_true.tolist(),
         "eig_paper_printed_K": [[float(z.real), float(z.imag)] for z in eig_paper],
-        "feedforward_match_err": ff_err,
-        "heading_dev_reconfigured_frac": dev_rec, "heading_dev_not_reconfigured_frac": dev_unrec,
+        "feedforward_match_err": float(np.abs(b_f_hat @ st.kfwd - st.b @ st.kfwd_nom).max()),
+    }
+
+
+def _fdd_metrics(tab: PlantTable, st: UUVSteeringFTC, free: dict, rec: dict) -> dict:
+    """Residuals against the threshold, detection / isolation, the effectiveness estimate."""
+    k_fault = int(tab["fault_sample"])
+    gamma_true = float(tab["fault_gamma"])
+    thr = st.threshold
+    names = list(FILTER_NAMES)
+    g2 = rec["gamma"][:, 1]
+    k_est = k_fault + 50
+    return {
+        "first_over_threshold_k": dict(zip(names, first_over(rec["residual"], thr))),
+        "first_over_after_fault_k": dict(zip(names, first_over(rec["residual"], thr,
+                                                               start=k_fault + 1))),
+        "detected_k": st.detected_k,
+        "isolated": None if st.isolated is None else COMPONENTS[st.isolated],
+        "isolated_k": st.isolated_k,
+        "prefault_max_residual": float(rec["residual"][:k_fault + 1].max()),
+        "faultfree_run_max_residual": float(free["residual"].max()),
+        "gamma_hat_a2_final": float(g2[-1]), f"gamma_hat_a2_k{k_est}": float(g2[k_est]),
+        "gamma_a2_max_err_from_k%d" % k_est: float(np.abs(g2[k_est:] - gamma_true).max()),
+        "gamma_hat_a1_max": float(rec["gamma"][:, 0].max()),
+    }
+
+
+def _checks(m: dict, st: UUVSteeringFTC) -> dict[str, bool]:
+    """The paper's claims as pass/fail checks on the metrics."""
+    thr, k_fault = m["threshold"], m["fault_sample"]
+    first, first_after = m["first_over_threshold_k"], m["first_over_after_fault_k"]
+
+    def det5(name: str) -> bool:
+        return first_after[name] is not None and first_after[name] - k_fault <= 5
+
+    return {
+        "zoh_reproduces_printed_A_B": m["zoh_max_err_A"] < 1e-4 and m["zoh_max_err_B"] < 1e-5,
+        "no_detection_before_fault": m["prefault_max_residual"] <= thr,
+        "act_group_detects_within_5": det5("act_group"),
+        "act2_detects_within_5": det5("act2"),
+        "act1_and_sensor_filters_below_threshold": all(
+            first[n] is None for n in ("act1", "sen_group", "sen1", "sen2")),
+        "isolated_stern_rudder": st.isolated == 1,
+        "estimate_within_0.02_from_k+50": m["gamma_a2_max_err_from_k%d" % (k_fault + 50)] < 0.02,
+        "eig_design_within_1e-6": m["eig_design_max_err"] < 1e-6,
+        "eig_true_within_1e-2": m["eig_true_max_err"] < 1e-2,
+        "feedforward_same_steady_state": m["feedforward_match_err"] < 1e-9,
+        "heading_reconfigured_within_5pct": m["heading_dev_reconfigured_frac"] < 0.05,
+        "heading_not_reconfigured_outside_5pct": m["heading_dev_not_reconfigured_frac"] > 0.05,
+        "fault_free_run_no_detection": m["faultfree_run_max_residual"] <= thr,
+    }
+
+
+def run(seed: int = 0, out: str | Path = Path("runs/scenario") / f"{NAME}_s0",
+        table: PlantTable | str = "uuv_npsteering") -> dict:
+    """The scenario: metrics.json + PNG in ``out``; returns {"metrics", "checks", "png"}."""
+    t0 = time.perf_counter()
+    tab = load_plant_table(table) if isinstance(table, str) else table
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    psi_ref = math.radians(float(tab["psi_ref_deg"]))
+    free = simulate(tab, seed, fault=False, ftc=True)
+    unrec = simulate(tab, seed, fault=True, ftc=False)
+    rec = simulate(tab, seed, fault=True, ftc=True)
+    st: UUVSteeringFTC = rec["stack"]
+    # the model: ZOH of the continuous matrices vs the paper's printed discrete ones
+    a_d, b_d = zoh(np.array(tab["a_c"]), np.array(tab["b_c"]), float(tab["ts_s"]))
+    ts = 1.0 / st.tick_hz
+    metrics = {
+        "seed": seed, "n_samples": int(rec["psi"].size), "fault_sample": int(tab["fault_sample"]),
+        "fault_gamma": float(tab["fault_gamma"]), "threshold": st.threshold,
+        "zoh_max_err_A": float(np.abs(a_d - tab["a_d_printed"]).max()),
+        "zoh_max_err_B": float(np.abs(b_d - tab["b_d_printed"]).max()),
+        **_fdd_metrics(tab, st, free, rec),
+        **_eigen_metrics(tab, st, rec, a_d, b_d),
+        "heading_dev_reconfigured_frac": float(np.abs(rec["psi"] - free["psi"]).max() / psi_ref),
+        "heading_dev_not_reconfigured_frac": float(np.abs(unrec["psi"] - free["psi"]).max()
+                                                   / psi_ref),
         "final_heading_deg": {"fault_free": math.degrees(free["psi"][-1]),
                               "not_reconfigured": math.degrees(unrec["psi"][-1]),
                               "reconfigured": math.degrees(rec["psi"][-1])},
@@ -194,26 +229,9 @@ def run(seed: int = 0, out: str | Path = Path("runs/scenario") / f"{NAME}_s0",
         "max_rudder_rate_rad_s": float(np.abs(np.diff(rec["delta"], axis=0)).max() / ts),
         "runtime_s": 0.0,
     }
-    ia = names.index
-    det5 = lambda i: first_after[i] is not None and first_after[i] - k_fault <= 5  # noqa: E731
-    checks = {
-        "zoh_reproduces_printed_A_B": zoh_err_a < 1e-4 and zoh_err_b < 1e-5,
-        "no_detection_before_fault": pre_max <= thr,
-        "act_group_detects_within_5": det5(ia("act_group")),
-        "act2_detects_within_5": det5(ia("act2")),
-        "act1_and_sensor_filters_below_threshold": all(
-            first[ia(n)] is None for n in ("act1", "sen_group", "sen1", "sen2")),
-        "isolated_stern_rudder": st.isolated == 1,
-        "estimate_within_0.02_from_k+50": metrics["gamma_a2_max_err_from_k%d" % k_est] < 0.02,
-        "eig_design_within_1e-6": metrics["eig_design_max_err"] < 1e-6,
-        "eig_true_within_1e-2": metrics["eig_true_max_err"] < 1e-2,
-        "feedforward_same_steady_state": ff_err < 1e-9,
-        "heading_reconfigured_within_5pct": dev_rec < 0.05,
-        "heading_not_reconfigured_outside_5pct": dev_unrec > 0.05,
-        "fault_free_run_no_detection": free_max <= thr,
-    }
+    checks = _checks(metrics, st)
     png = out / f"{NAME}.png"
-    _plot(png, free, unrec, rec, thr, k_fault, gamma_true)
+    _plot(png, free, unrec, rec, st.threshold, metrics["fault_sample"], metrics["fault_gamma"])
     metrics["runtime_s"] = time.perf_counter() - t0
     (out / "metrics.json").write_text(json.dumps({"metrics": metrics, "checks": checks},
                                                  indent=2, default=str))
