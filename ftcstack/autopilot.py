@@ -1,19 +1,26 @@
-"""One vehicle's loop: reads a SensorFrame, runs the stages in a fixed order, returns the
-ActuatorCommand. The task table below is the one place that shows the order and the rates.
+"""One vehicle's loop, the composition root of the multirotor stack: it builds the stages,
+routes the parameters to them, and passes the topics between them. The task table below is the
+one place that shows the order and the rates.
 
 Per tick (the IMU rate, e.g. 250 Hz)::
 
     frame --> estimator ------------------------------> StateEstimate
-              fdd         (last tick's commands)         -> FaultReport
+              fdd         (last tick's commands)         -> FaultReport -> EstimatorRequests
+                reconfiguration (attainable set)         -> AttainableSet, ReconfigurationCommand
               battery     (new power-module reading)     -> BatteryHealth -> commander failsafes
               commander   (every 'commander' period) -> TrajectorySetpoint | None
               position    (every 'position' period)  -> AttitudeSetpoint
-              attitude                               -> RateSetpoint
+              attitude                               -> RateSetpoint, AttitudeTracking
               rate                                   -> VirtualCommand [Mx, My, Mz, T]
               allocation  (bounds from the battery)  -> ActuatorSetpoint (rotor thrust, N)
               reliability (50 Hz; loads)             -> ReliabilityReport, mixer weights
               reliability_opt (0.2 Hz, CA_REL_MODE 2) -> planned loads -> weights
               output      (thrust -> ESC duty)       -> ActuatorCommand
+
+The ReconfigurationCommand (:mod:`ftcstack.allocation.reconfiguration`) is the one way the fault
+reaction reaches the controllers and the mixer: each takes it as a step input. Parameters reach
+the stages by one route, ``configure`` (:class:`~ftcstack.params.ParamRouter`); the airframe's
+``stages:`` can name a replacement class per role (:mod:`ftcstack.stages`).
 
 Each task is timed with ``perf_counter_ns`` (wall time, for the bench; it never changes the
 flight) and overruns of its budget are counted. The loop never reads a clock: ``now_us`` is
@@ -28,21 +35,20 @@ from typing import Callable
 
 import numpy as np
 
-from ftcstack.allocation import ControlAllocator, MultirotorMotorOutput
-from ftcstack.allocation.attainable import AttainableSetAnalyzer, AttainableSetMonitor
+from ftcstack.allocation.effectiveness import multirotor_effectiveness
+from ftcstack.allocation.motor_output import MultirotorMotorOutput
 from ftcstack.commander import Commander
 from ftcstack.config import AirframeConfig
-from ftcstack.control import AttitudeController, PositionController, RateController
-from ftcstack.estimation import AttitudePositionEkf
+from ftcstack.control.ground_contact import GroundContactRamp
 from ftcstack.fdd.stage import FaultDetection
 from ftcstack.health.battery import BatteryMonitor
 from ftcstack.health.reliability import ReliabilityMonitor
-from ftcstack.params import ParamStore
+from ftcstack.params import ParamRouter, ParamStage, ParamStore
+from ftcstack.stages import ROLES, build_stage, check_overrides
 from ftcstack.topics import (ActuatorCommand, ActuatorSetpoint, AllocatorStatus, AttainableSet,
-                             AttitudeSetpoint, BatteryHealth,
-                             FaultReport, LandedState, NavState, RateSetpoint,
-                             ReliabilityReport, SensorFrame,
-                             StateEstimate, TaskTiming,
+                             AttitudeSetpoint, AttitudeTracking, BatteryHealth, FaultReport,
+                             LandedState, NavState, RateSetpoint, ReconfigurationCommand,
+                             ReliabilityReport, SensorFrame, StateEstimate, TaskTiming,
                              TrajectorySetpoint, VehicleStatus, VirtualCommand)
 
 
@@ -84,9 +90,11 @@ class MultirotorAutopilot:
         ("output", None, 10.0),
     )
 
-    #: ground contact: thrust ramps from hover to LAND_MIN_THRUST_FRAC * hover in LAND_RAMP_S
-    LAND_RAMP_S = 1.0
-    LAND_MIN_THRUST_FRAC = 0.1
+    #: roles of the stages that read parameters but are not ParamStages in this tree yet (they
+    #: read the store themselves); each is registered with the router by its role once it is
+    PARAM_ROLES_PENDING: tuple[str, ...] = (
+        "fdd.actuators", "fdd.sensors", "fdd.saturation", "battery", "reliability",
+        "commander", "fleet")
 
     def __init__(self, airframe: AirframeConfig, params: ParamStore | None = None,
                  keep_samples: bool = False) -> None:
@@ -95,61 +103,18 @@ class MultirotorAutopilot:
         self.tick_hz = airframe.sensors.imu.rate_hz
         self.tick_us = int(round(1e6 / self.tick_hz))
         self.n_actuators = len(airframe.rotors)
-        self.estimator = AttitudePositionEkf.from_config(
-            airframe, mag_declination_deg=self.params["EKF2_MAG_DECL"])
-        self.position = PositionController.from_config(airframe)
-        self.attitude = AttitudeController.from_config(airframe)
-        self.rate = RateController.from_config(airframe)
-        self.allocator = ControlAllocator.from_airframe(airframe)
-        self.motor_output = MultirotorMotorOutput.from_airframe(airframe)
         self.hover_thrust_n = airframe.mass_kg * 9.80665
-        self.commander = Commander(self.params, self.hover_thrust_n)
-        #: per-actuator effectiveness and reliability weights fed to the mixer: the FDD stage
-        #: writes its accepted effectiveness estimates here each tick, the reliability stage
-        #: its weights
-        self.effectiveness = np.ones(self.n_actuators)
-        self.weights = np.ones(self.n_actuators)
-        self.fdd = FaultDetection.from_airframe(airframe, self.params, self.allocator)
-        self.fault_report: FaultReport | None = None
-        #: the post-fault attainable set (small LPs, recomputed only when the effectiveness in
-        #: use changes): yaw given up, thrust/tilt limits, the commander's reaction
-        p = self.params
-        self.attainable = AttainableSetMonitor(
-            AttainableSetAnalyzer.from_airframe(airframe, margin_min_frac=p["CA_MARGIN_MIN"],
-                                                rp_tol_frac=p["CA_RP_TOL"], tw_min=p["CA_TW_MIN"]),
-            de_threshold=p["CA_ATT_DE"])
-        self.attainable_set: AttainableSet = self.attainable.current
-        self._thrust_max_nominal_n = self.position.thrust_max_n
-        self._tilt_max_nominal_rad = self.position.max_tilt_rad
         self.keep_samples = keep_samples
+        self.tasks = self._build_tasks()
+        self._build_stages(airframe)
+        self._init_topics()
+        #: the one parameter path: a change of a name calls configure of the stages reading it
+        self.router = ParamRouter(self.params)
+        for role, stage in self.stage_roles().items():
+            if isinstance(stage, ParamStage):
+                self.router.register(role, stage)
 
-        self.frame: SensorFrame | None = None
-        self.estimate: StateEstimate | None = None
-        self.trajectory_sp: TrajectorySetpoint | None = None
-        self.attitude_sp: AttitudeSetpoint | None = None
-        self.rate_sp: RateSetpoint | None = None
-        self.virtual_cmd: VirtualCommand | None = None
-        self.actuator_sp: ActuatorSetpoint | None = None
-        self.allocator_status: AllocatorStatus | None = None
-        self.command = ActuatorCommand(0, np.full(self.n_actuators, np.nan))
-        self.status: VehicleStatus = self.commander.status(0)
-        self.battery_voltage_v = airframe.battery.cells * 3.7
-        self._flying = False
-        self._tick = 0
-        self.last_gps = None
-        self.last_mag = None
-        self.last_baro = None
-        self.last_battery = None
-        #: battery health monitor (REFERENCE §003 PHM, ftcstack.health.battery): EKF on each new
-        #: power-module reading, its BatteryHealth to the commander's failsafes
-        self.battery_monitor = BatteryMonitor.from_airframe(airframe, self.params)
-        self.battery_health: BatteryHealth | None = None
-        #: the fleet member (ftcstack.fleet.member), when the vehicle is in a fleet
-        self.fleet = None
-        self.fleet_guidance = None
-        self._fleet_engage_seen = 0
-        self._fleet_engage_until_us = -1
-
+    def _build_tasks(self) -> list[Task]:
         runners = {
             "estimator": self._run_estimator,
             "fdd": self._run_fdd,
@@ -164,16 +129,93 @@ class MultirotorAutopilot:
             "reliability_opt": self._run_reliability_opt,
             "output": self._run_output,
         }
-        self.tasks: list[Task] = []
+        tasks = []
         for name, rate, budget in self.TASK_TABLE:
             rate_hz = self.tick_hz if rate is None else float(rate)
             divider = max(1, int(round(self.tick_hz / rate_hz)))
-            self.tasks.append(Task(name, self.tick_hz / divider, budget, runners[name], divider))
-        #: actuator reliability and the mixer weights (REFERENCE §003, ftcstack.health.reliability)
+            tasks.append(Task(name, self.tick_hz / divider, budget, runners[name], divider))
+        return tasks
+
+    def _build_stages(self, airframe: AirframeConfig) -> None:
+        """The stages, each by its role (the airframe's ``stages:`` may replace one)."""
+        p = self.params
+        check_overrides(airframe.stages)
+        self.estimator = build_stage("estimator", airframe, p)
+        self.attainable = build_stage("attainable", airframe, p)
+        self.reconfiguration = build_stage("reconfiguration", airframe, p)
+        self.position = build_stage("position", airframe, p)
+        self.attitude = build_stage("attitude", airframe, p)
+        self.rate = build_stage("rate", airframe, p)
+        self.allocator = build_stage("allocation", airframe, p)
+        self.output = build_stage("output", airframe, p)
+        self.ground_contact = GroundContactRamp(self.hover_thrust_n, self._task_rate_hz("position"))
+        self.commander = Commander(p, self.hover_thrust_n)
+        self.fdd = FaultDetection.from_airframe(airframe, self.params, self.allocator)
+        #: battery health monitor (the battery PHM of Theilliol, Zhang, Chamseddine et al.,
+        #: "Fault-Tolerant Control Methods Design: Applications to UAVs Testbed"): EKF on each
+        #: new power-module reading, its BatteryHealth to the commander's failsafes
+        self.battery_monitor = BatteryMonitor.from_airframe(airframe, p)
+        #: actuator reliability and the mixer weights (the same lecture notes' reliability-aware
+        #: allocation, ftcstack.health.reliability)
         self.reliability = ReliabilityMonitor.from_airframe(
-            airframe, self.params, self.allocator.b_nominal, self.motor_output,
-            self._task_rate_hz("reliability"))
+            airframe, p, multirotor_effectiveness(airframe),
+            MultirotorMotorOutput.from_airframe(airframe), self._task_rate_hz("reliability"))
+        #: the fleet member (ftcstack.fleet.member), when the vehicle is in a fleet
+        self.fleet = None
+
+    def _init_topics(self) -> None:
+        """The topics the loop passes between the stages (None until first published)."""
+        n = self.n_actuators
+        #: the effectiveness in use (the reconfiguration's) and the reliability weights, fed to
+        #: the mixer
+        self.effectiveness = np.ones(n)
+        self.weights = np.ones(n)
+        self.fault_report: FaultReport | None = None
+        self.attainable_set: AttainableSet | None = None
+        self.reconfig: ReconfigurationCommand | None = None
+        self.tracking: AttitudeTracking | None = None
+        self.thrust_bounds: tuple[np.ndarray, np.ndarray] | None = None
+        self.frame: SensorFrame | None = None
+        self.estimate: StateEstimate | None = None
+        self.trajectory_sp: TrajectorySetpoint | None = None
+        self.attitude_sp: AttitudeSetpoint | None = None
+        self.rate_sp: RateSetpoint | None = None
+        self.virtual_cmd: VirtualCommand | None = None
+        self.actuator_sp: ActuatorSetpoint | None = None
+        self.allocator_status: AllocatorStatus | None = None
+        self.command = ActuatorCommand(0, np.full(n, np.nan))
+        self.status: VehicleStatus = self.commander.status(0)
+        self.battery_voltage_v = self.airframe.battery.cells * 3.7
+        self._flying = False
+        self._tick = 0
+        self.last_gps = None
+        self.last_mag = None
+        self.last_baro = None
+        self.last_battery = None
+        self.battery_health: BatteryHealth | None = None
         self.reliability_report: ReliabilityReport | None = None
+        self.fleet_guidance = None
+        self._fleet_engage_seen = 0
+        self._fleet_engage_until_us = -1
+
+    # ------------------------------------------------------------------ parameters
+    def stage_roles(self) -> dict[str, object]:
+        """role -> stage of this stack (the roles of :data:`ftcstack.stages.ROLES`)."""
+        return {role: getattr(self, attr) for role, attr in self._ROLE_ATTRS.items()}
+
+    #: the attribute holding each role's stage
+    _ROLE_ATTRS: dict[str, str] = {
+        "estimator": "estimator", "attainable": "attainable", "reconfiguration": "reconfiguration",
+        "position": "position", "attitude": "attitude", "rate": "rate", "allocation": "allocator",
+        "output": "output"}
+
+    def param_stages(self) -> dict[str, ParamStage]:
+        """role -> ParamStage registered with this stack's router."""
+        return self.router.stages()
+
+    def close(self) -> None:
+        """Remove this stack's parameter listener (before a rebuild on the same store)."""
+        self.router.close()
 
     # ------------------------------------------------------------------ the tick
     def step(self, now_us: int, frame: SensorFrame) -> ActuatorCommand:
@@ -211,35 +253,31 @@ class MultirotorAutopilot:
         self.estimate = self.estimator.step(now_us, self.frame)
 
     def _run_fdd(self, now_us: int) -> None:
-        """FDD on what the stack knows: this frame, the estimate, and last tick's commands."""
+        """FDD on what the stack knows: this frame, the estimate, and last tick's commands; the
+        estimator applies the report's requests; the reconfiguration follows the report."""
         assert self.frame is not None
         in_air = self._flying and not self.commander.ground_contact
         report = self.fdd.step(now_us, self.frame, self.estimate, self.estimator,
                                self.actuator_sp, self.command, self.virtual_cmd,
                                self.allocator_status, in_air)
+        self.estimator.apply_requests(report.estimator_requests)
         self.fault_report = report
         self.commander.set_position_lost(now_us, self.fdd.sensors.gps_lost)
-        e_new = report.effectiveness_accepted
-        changed = bool((e_new != self.effectiveness).any())
-        dm = None
-        if changed and self.actuator_sp is not None and self._flying:
-            # bumpless re-allocation: the torque the rate integrators made up for comes back
-            dm = self.allocator.b_nominal[:3] @ ((self.effectiveness - e_new) * self.actuator_sp.effort)
-        np.copyto(self.effectiveness, e_new)
-        if changed or self._tick % 250 == 0:     # and once a second for the battery's sag
-            self._update_attainable(now_us)
-        if dm is not None:
-            # CA_SHIFT_BND 1: bounded by the pre-fault trim when yaw is given up (the mixer
-            # cannot make all of the deficit up: a quad's one-sided axis; the full shift wound
-            # the integrators into their limits against it), the full shift with full control
-            # (X8: half the attitude transient; bounded: 1.7x the full one's)
-            # CA_SHIFT_K: share of it given back (X8 motor 1 off, seeds 1-2: 0.5 -> 3.1 deg
-            # per-axis peak, 1.0 -> 3.8-4.1, 0.3 -> 4.6: the P term makes up part of it, the
-            # spinning-down rotor still gives some thrust)
-            mode = int(self.params["CA_SHIFT_BND"])
-            bounded = mode == 2 or (mode == 1 and self.attainable_set.mode != "full")
-            self.rate.shift_integral(dm * self.params["CA_SHIFT_K"], bounded=bounded)
-        self._apply_dftc(now_us, report)
+        self._reconfigure(now_us, report, self.fdd.saturation.direction_weights)
+        self.commander.dftc_check(now_us, report.min_time_s)
+
+    def _reconfigure(self, now_us: int, report: FaultReport,
+                     direction_weights: np.ndarray | None) -> None:
+        """The effectiveness in use, its attainable set (once a second also for the battery's
+        sag) and the ReconfigurationCommand for the controllers and the mixer."""
+        _, torque_change = self.reconfiguration.accept(report, self.actuator_sp, self._flying)
+        self.thrust_bounds = self.output.thrust_bounds(self.battery_voltage_v)
+        u_min, u_max = self.thrust_bounds
+        self.attainable_set = self.attainable.step(now_us, report.effectiveness_accepted,
+                                                   u_min, u_max)
+        self.reconfig = self.reconfiguration.step(now_us, report, self.attainable_set,
+                                                  torque_change, direction_weights)
+        self.effectiveness = self.reconfig.effectiveness
 
     def _run_battery(self, now_us: int) -> None:
         """Battery monitor on this tick's reading (None = no new sample: the monitor returns its
@@ -250,56 +288,6 @@ class MultirotorAutopilot:
         if health is not self.battery_health:
             self.battery_health = health
             self.commander.battery_check(now_us, health)
-
-    def _apply_dftc(self, now_us: int, report: FaultReport) -> None:
-        """DFTC (REFERENCE §000): K_eff into the attitude and horizontal guidance gains
-        (MC_DFTC_EN), the direction policy into the mixer (CA_DIR_POLICY), T_min to the
-        commander's abort check (MC_DFTC_*). In relaxed hover (a quad with a motor lost) the
-        roll/pitch authority about the dead rotor's axis is one-sided by construction, so the
-        saturation monitor reads the spinning equilibrium itself as a demand short of authority:
-        no cutback there (it slowed the tilt and position loops 5x: 10-16 m drift, against
-        1.2-1.5 m without)."""
-        p = self.params
-        k = report.cutback_gain if p["MC_DFTC_EN"] else 1.0
-        if self.attainable_set.mode == "relaxed_hover":
-            k = 1.0
-        self.attitude.cutback = k
-        self.position.cutback = k
-        al = self.allocator
-        al.direction_policy = int(p["CA_DIR_POLICY"])
-        al.direction_axes = (0, 1, 2) if p["FD_SAT_AXES"] else (0, 1)
-        al.direction_weights = self.fdd.saturation.direction_weights
-        self.commander.dftc_check(now_us, report.min_time_s)
-
-    def _update_attainable(self, now_us: int) -> None:
-        """Re-run the attainable-set LPs when the effectiveness changed; tell the controllers
-        (yaw free, thrust and tilt limits). The commander reads ``attainable_set``."""
-        u_min, u_max = self.motor_output.thrust_bounds(self.battery_voltage_v)
-        att = self.attainable.update(now_us, self.effectiveness, u_min, u_max)
-        if not self.attainable.changed:
-            return
-        self.attainable_set = att
-        yaw_free = not att.yaw_control
-        self.attitude.yaw_free = yaw_free
-        self.rate.set_yaw_free(yaw_free, bool(self.params["CA_SPIN_COMP"]))
-        # relaxed hover: the rotors left opposite the dead ones make the only torque about the
-        # dead rotors' axis, one-sided from idle; a bias (the torque of MC_RH_BIAS x the hover
-        # share on the dead rotors' side, the other way) runs them off idle so the spinning
-        # roll/pitch loop can modulate both ways; the spin's gyroscopic term balances it
-        bias = np.zeros(2)
-        if att.mode == "relaxed_hover":
-            share = self.hover_thrust_n / self.n_actuators
-            bias = -self.allocator.b_nominal[:2, att.dead].sum(axis=1) * share * self.params["MC_RH_BIAS"]
-        self.rate.torque_bias_nm = (float(bias[0]), float(bias[1]))
-        if att.mode == "full" and bool(np.all(att.effectiveness >= 1.0)):
-            self.position.set_limits(self._thrust_max_nominal_n, self._tilt_max_nominal_rad)
-        else:
-            t_max = att.thrust_max_n if att.mode == "full" else att.thrust_max_yaw_free_n
-            tilt = att.max_tilt_rad if att.max_tilt_rad > 0.0 else self._tilt_max_nominal_rad
-            if att.mode == "relaxed_hover":
-                tilt = min(tilt, float(np.radians(self.params["MC_RH_TILT"])))
-            self.position.set_limits(min(self._thrust_max_nominal_n, t_max),
-                                     min(self._tilt_max_nominal_rad, tilt))
 
     def attach_fleet(self, member) -> None:  # noqa: ANN001 - ftcstack.fleet.member.FleetMember
         """Join a fleet: the member publishes this vehicle's state and feeds FLEET mode."""
@@ -360,58 +348,39 @@ class MultirotorAutopilot:
             self.attitude_sp = None
             return
         if self.commander.ground_contact:
-            self.attitude_sp = self._ground_contact_setpoint(now_us)
+            self.attitude_sp = self.ground_contact.step(now_us, self.estimate, self.attitude_sp)
             return
         if self.commander.attitude_override is not None:   # OFFBOARD attitude, STABILIZED
             self.attitude_sp = self.commander.attitude_override
             return
-        self._relaxed_hover_guidance()
         self.attitude_sp = self.position.step(now_us, self.estimate, self.trajectory_sp,
-                                              self.allocator_status)
-
-    def _relaxed_hover_guidance(self) -> None:
-        """Relaxed hover (REFERENCE §003, the body spinning at ~20 rad/s): the averaged tilt
-        follows the thrust-vector command slowly and not in its direction (the one-sided
-        roll/pitch authority, the spin), so the horizontal guidance gains are scaled by
-        MC_RH_KXY; at full gain the velocity error whirled at 1-2 m/s with a 26 deg tilt demand
-        (a lead of the command by +-atan(r T) measured worse either way)."""
-        self.position.xy_gain = (float(self.params["MC_RH_KXY"])
-                                 if self.attainable_set.mode == "relaxed_hover" else 1.0)
-
-    def _ground_contact_setpoint(self, now_us: int) -> AttitudeSetpoint:
-        """Land detector stage 1 (ground contact): level at the current yaw, collective thrust
-        ramped down to the minimum over LAND_RAMP_S (PX4 does the same once 'maybe landed')."""
-        est = self.estimate
-        assert est is not None
-        prev = self.attitude_sp.thrust_n if self.attitude_sp is not None else self.hover_thrust_n
-        dt = 1.0 / self._task_rate_hz("position")
-        thrust = max(self.LAND_MIN_THRUST_FRAC * self.hover_thrust_n,
-                     prev - self.hover_thrust_n * dt / self.LAND_RAMP_S)
-        half_yaw = 0.5 * float(est.euler_rad[2])
-        q = np.array([np.cos(half_yaw), 0.0, 0.0, np.sin(half_yaw)])
-        return AttitudeSetpoint(now_us, q, 0.0, thrust)
+                                              self.allocator_status, self.reconfig)
 
     def _run_attitude(self, now_us: int) -> None:
         if self.attitude_sp is None or self.estimate is None:
             self.rate_sp = None
+            self.tracking = None
             self.fdd.saturation.set_tracking(None, None)
             return
-        self.rate_sp = self.attitude.step(now_us, self.estimate, self.attitude_sp)
-        self.fdd.saturation.set_tracking(self.attitude.error_frd_rad, self.estimate.rate_frd_rad_s)
+        self.rate_sp = self.attitude.step(now_us, self.estimate, self.attitude_sp, self.reconfig)
+        self.tracking = self.attitude.tracking(now_us, self.estimate)
+        self.fdd.saturation.set_tracking(self.tracking.error_frd_rad, self.tracking.rate_frd_rad_s)
 
     def _run_rate(self, now_us: int) -> None:
         if self.rate_sp is None or self.estimate is None:
             self.virtual_cmd = None
             return
-        self.virtual_cmd = self.rate.step(now_us, self.estimate, self.rate_sp, self.allocator_status)
+        self.virtual_cmd = self.rate.step(now_us, self.estimate, self.rate_sp,
+                                          self.allocator_status, self.reconfig)
 
     def _run_allocation(self, now_us: int) -> None:
         if self.virtual_cmd is None:
             self.actuator_sp = None
             return
-        u_min, u_max = self.motor_output.thrust_bounds(self.battery_voltage_v)
+        u_min, u_max = self.thrust_bounds
         self.actuator_sp, self.allocator_status = self.allocator.step(
-            now_us, self.virtual_cmd.v, u_min, u_max, self.effectiveness, self.weights)
+            now_us, self.virtual_cmd.v, u_min, u_max, self.effectiveness, self.weights,
+            self.reconfig)
 
     def _run_reliability(self, now_us: int) -> None:
         """Loads -> lambda_i, R_i, R_g (ReliabilityReport); the mixer weights W_u for the next
@@ -429,23 +398,15 @@ class MultirotorAutopilot:
                                   1.0 / self._task_rate_hz("reliability_opt"))
 
     def _run_output(self, now_us: int) -> None:
-        if not self.commander.armed:
-            duty = np.full(self.n_actuators, np.nan)
-        elif self.actuator_sp is None:
-            idle = self.airframe.motor.duty_idle
-            if self.commander.spooling_up(now_us):   # ramp from stopped to idle
-                spool = self.params["COM_SPOOLUP_TIME"]
-                idle *= min(1.0, (now_us - self.commander.arm_time_us) * 1e-6 / spool) if spool > 0 else 1.0
-            duty = np.full(self.n_actuators, idle)
-        else:
-            duty = self.motor_output.duty(self.actuator_sp.effort, self.battery_voltage_v)
-        self.command = ActuatorCommand(now_us, duty)
+        c = self.commander
+        self.command = self.output.step(now_us, self.actuator_sp, self.battery_voltage_v, c.armed,
+                                        c.spooling_up(now_us), c.arm_time_us)
 
     def sensor_health(self) -> dict[str, bool]:
         """Health of each sensor as the stack sees it (SYS_STATUS bits): samples arriving,
         finite, and accepted by the estimator's gates."""
         now = self.frame.timestamp_us if self.frame is not None else 0
-        ekf = self.estimator
+        health = self.estimator.health()
         f = self.frame
         imu_ok = f is not None and bool(np.all(np.isfinite(f.imu.gyro_frd_rad_s))
                                         and np.all(np.isfinite(f.imu.accel_frd_m_s2)))
@@ -454,8 +415,8 @@ class MultirotorAutopilot:
             return sample is not None and now - sample.timestamp_us <= max_age_s * 1e6
 
         gps = self.last_gps
-        mag_ratio = getattr(ekf, "mag_test_ratio", 0.0)
-        baro_ratio = getattr(ekf, "baro_test_ratio", 0.0)
+        mag_ratio = health.mag_test_ratio
+        baro_ratio = health.baro_test_ratio
         cells = self.airframe.battery.cells
         return {
             "gyro": imu_ok,
@@ -477,7 +438,7 @@ class MultirotorAutopilot:
         """Collective thrust demand / largest thrust (VFR_HUD.throttle)."""
         if self.virtual_cmd is None or not self.commander.armed:
             return 0.0
-        _, u_max = self.motor_output.thrust_bounds(self.battery_voltage_v)
+        _, u_max = self.output.thrust_bounds(self.battery_voltage_v)
         total = float(np.sum(u_max))
         return float(min(1.0, max(0.0, self.virtual_cmd.v[3] / total))) if total > 0 else 0.0
 

@@ -118,6 +118,8 @@ def _convert(value: Any, tp: Any, meta: dict, file: str, path: str) -> Any:
         return _convert(value, args[0], meta, file, path)
     if tp is ReliabilityBlock:
         return ReliabilityBlock.from_yaml(value, file, path)
+    if tp is StageOverrides:
+        return StageOverrides.from_yaml(value, file, path)
     if origin is Literal:
         if value not in get_args(tp):
             raise ConfigError(file, path, f"expected {_type_name(tp)}, got {value!r}")
@@ -451,6 +453,35 @@ class ReliabilityBlock:
         return f"{{{self.kind}: [{', '.join(str(b) for b in self.blocks)}]}}"
 
 
+@dataclass(frozen=True)
+class StageOverrides:
+    """``stages:`` of an airframe: a replacement class per stage role of the stack, e.g.
+    ``{allocation: "mypkg.mixers:MyAllocator"}`` (``module:Class``, imported with importlib)
+    or the name of an entry point of the group ``ftcstack.stages`` (an installed package's).
+    The roles and the interface each must offer are :data:`ftcstack.stages.ROLES`; they are
+    resolved (and a failure reported as a ConfigError naming ``file`` and ``stages.<role>``)
+    when the stack is built."""
+
+    classes: tuple[tuple[str, str], ...] = ()
+    file: str = field(default="<config>", compare=False)
+
+    @classmethod
+    def from_yaml(cls, value: Any, file: str, path: str) -> "StageOverrides":
+        if not isinstance(value, dict):
+            raise ConfigError(file, path, f"expected a mapping role -> 'module:Class', got {value!r}")
+        out = []
+        for role, target in value.items():
+            if not isinstance(role, str) or not isinstance(target, str) or not target.strip():
+                raise ConfigError(file, f"{path}.{role}",
+                                  f"expected 'module:Class' or an entry point name, got {target!r}")
+            out.append((role, target.strip()))
+        return cls(tuple(out), str(file))
+
+    def get(self, role: str) -> str | None:
+        """The replacement named for ``role`` (None = the stack's own class)."""
+        return dict(self.classes).get(role)
+
+
 @dataclass(frozen=True, kw_only=True)
 class AirframeConfig:
     """A multirotor airframe (configs/vehicles/NAME.yaml). See README 'Config format'."""
@@ -472,6 +503,8 @@ class AirframeConfig:
     perturbation: PerturbationConfig = spec(default_factory=PerturbationConfig)
     reliability: ReliabilityBlock | None = spec(
         None, doc="reliability block diagram of the rotors (ReliabilityBlock); none = all in series")
+    stages: StageOverrides | None = spec(
+        None, doc="replacement stage classes by role (StageOverrides); none = the stack's own")
 
     def _validate(self) -> tuple[str, str] | None:
         if len(self.rotors) < 3:

@@ -438,6 +438,45 @@ class AttainableSet:
     max_tilt_rad: float                  # acos(W / T_max): tilt the thrust left can carry
 
 
+@dataclass(frozen=True, slots=True)
+class ReconfigurationCommand:
+    """What the reconfiguration stage (``ftcstack.allocation.reconfiguration``) hands the
+    controllers and the mixer each tick, from the FaultReport and the AttainableSet: the one
+    way the fault reaction reaches them (no stage sets another's attributes).
+
+    * ``effectiveness``: the effectiveness in use (n_a,), what the mixer, the attainable set and
+      the reliability monitor take (the FDD's accepted estimate).
+    * ``yaw_free``: yaw given up (attitude: tilt only; rate: no yaw torque, yaw integrator off);
+      ``spin_comp``: the rate loop compensates the spin when yaw is given up.
+    * ``torque_bias_nm``: relaxed-hover roll/pitch torque bias at full spin (N m, FRD xy).
+    * ``thrust_max_n``, ``tilt_max_rad``: the position controller's collective-thrust ceiling
+      and tilt limit.
+    * ``xy_gain``: scale of the horizontal guidance gains (relaxed hover), ``cutback_gain``:
+      DFTC K_eff applied to the attitude P and the horizontal guidance gains.
+    * ``integrator_shift_nm``: bumpless re-allocation, the torque (N m, FRD) the rate
+      integrators give back this tick (None = no change of effectiveness this tick);
+      ``shift_bounded``: at most what they gathered since their pre-fault trim.
+    * ``direction_policy``, ``direction_axes``, ``direction_weights``: the mixer's DFTC
+      direction policy for an unattainable torque (0 per-axis least squares, 1 keep the
+      direction, 2 minimum time with the per-axis weights), on the torque rows ``direction_axes``.
+    """
+
+    timestamp_us: int
+    effectiveness: np.ndarray
+    yaw_free: bool
+    spin_comp: bool
+    torque_bias_nm: tuple[float, float]
+    thrust_max_n: float
+    tilt_max_rad: float
+    xy_gain: float
+    cutback_gain: float
+    integrator_shift_nm: np.ndarray | None
+    shift_bounded: bool
+    direction_policy: int
+    direction_axes: tuple[int, ...]
+    direction_weights: np.ndarray | None
+
+
 class LandedState(IntEnum):
     """MAVLink MAV_LANDED_STATE."""
 

@@ -62,14 +62,15 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import daqp
 import numpy as np
 
 from ftcstack.allocation.effectiveness import MULTIROTOR_AXES, multirotor_effectiveness
+from ftcstack.allocation.torque_lp import AttainableTorque
 from ftcstack.config import AirframeConfig
-from ftcstack.topics import ActuatorSetpoint, AllocatorStatus
+from ftcstack.topics import ActuatorSetpoint, AllocatorStatus, ReconfigurationCommand
 
 log = logging.getLogger(__name__)
 
@@ -126,6 +127,38 @@ class ControlAllocator:
         self.axes = tuple(axes) if axes is not None else tuple(f"v{i}" for i in range(n_v))
         if len(self.axes) != n_v:
             raise ValueError(f"axes has {len(self.axes)} names, B has {n_v} rows")
+        levels = self._init_rows(b, priorities, axis_weights)
+        self._init_columns(actuator_weights, u_pref)
+
+        self.tol_u = float(tol_u)
+        self.tol_v = float(tol_v)
+        self._tol_rows = (self.tol_v * self._row_scale).tolist()
+        self._log_interval_us = int(log_interval_us)
+        self._last_log_us: int | None = None
+        self._suppressed = 0
+        self.fallback_count = 0
+        self._prev_saturated = False
+        #: DFTC direction policy for an unattainable torque (Zhu et al. 2002, see
+        #: ftcstack.allocation.reconfiguration; each step's ReconfigurationCommand sets it from
+        #: CA_DIR_POLICY): 0 = the priority levels' per-axis least squares,
+        #: 1 = preserve the commanded direction, tau = sigma tau_c, 2 = minimum time,
+        #: tau = sigma (w * tau_c) with w = ``direction_weights`` (from the saturation monitor);
+        #: sigma = min(1, largest attainable at the commanded thrust, an LP). Only the torque
+        #: rows ``direction_axes`` are shaped (roll/pitch by default; yaw is then left to its
+        #: priority level); ``unallocated`` and the limit flags stay relative to the demand.
+        self.direction_policy = 0
+        self.direction_axes: tuple[int, ...] = (0, 1)
+        self.direction_weights: np.ndarray | None = None
+        self.direction_scale = math.nan      # sigma of the last shaped step (NaN = not shaped)
+        self._attainable: dict[tuple[int, ...], AttainableTorque] = {}
+        #: (u_min, u_max) of the last step: with B_eff the attainable set (ftcstack.fdd.saturation)
+        self.last_bounds: tuple[np.ndarray, np.ndarray] | None = None
+        self._init_qp(levels, {"iter_limit": int(iter_limit), "rho_soft": float(rho_soft)})
+
+    def _init_rows(self, b: np.ndarray, priorities: Sequence[Sequence[int]] | None,
+                   axis_weights: np.ndarray | None) -> list[tuple[int, ...]]:
+        """Priority levels, row order and row scale of the constraint rows A = diag(s) B[order]."""
+        n_v = self.n_v
         levels = ([tuple(range(n_v))] if priorities is None
                   else [tuple(int(i) for i in lv) for lv in priorities])
         order = [i for lv in levels for i in lv]
@@ -149,9 +182,13 @@ class ControlAllocator:
         self._a_nominal = self._row_scale[:, None] * b[self._order]
         self._b_nominal = b
         self._b_eff = b.copy()
+        return levels
+
+    def _init_columns(self, actuator_weights: np.ndarray | None, u_pref: np.ndarray | None) -> None:
+        """Effectiveness, actuator weights W_u and the preferred effort (the z = W_u u columns)."""
+        n_a = self.n_a
         self._eff = np.ones(n_a)
         self._eff_nominal = True
-
         w = np.ones(n_a) if actuator_weights is None else np.array(actuator_weights, dtype=float)
         if w.shape != (n_a,) or not _positive_finite(w):
             raise ValueError("actuator_weights must be (n_a,) positive and finite")
@@ -169,29 +206,9 @@ class ControlAllocator:
         self._f = w * self._neg_u_pref            # z-space: ||z - W_u u_pref||^2
         self._h = np.eye(n_a)
 
-        self.tol_u = float(tol_u)
-        self.tol_v = float(tol_v)
-        self._tol_rows = (self.tol_v * self._row_scale).tolist()
-        self._log_interval_us = int(log_interval_us)
-        self._last_log_us: int | None = None
-        self._suppressed = 0
-        self.fallback_count = 0
-        self._prev_saturated = False
-        #: DFTC direction policy for an unattainable torque (REFERENCE §000; CA_DIR_POLICY, set
-        #: by the autopilot): 0 = the priority levels' per-axis least squares (default),
-        #: 1 = preserve the commanded direction, tau = sigma tau_c, 2 = minimum time,
-        #: tau = sigma (w * tau_c) with w = ``direction_weights`` (from the saturation monitor);
-        #: sigma = min(1, largest attainable at the commanded thrust, an LP). Only the torque
-        #: rows ``direction_axes`` are shaped (roll/pitch by default; yaw is then left to its
-        #: priority level); ``unallocated`` and the limit flags stay relative to the demand.
-        self.direction_policy = 0
-        self.direction_axes: tuple[int, ...] = (0, 1)
-        self.direction_weights: np.ndarray | None = None
-        self.direction_scale = math.nan      # sigma of the last shaped step (NaN = not shaped)
-        self._attainable: dict[tuple[int, ...], object] = {}
-        #: (u_min, u_max) of the last step: with B_eff the attainable set (ftcstack.fdd.saturation)
-        self.last_bounds: tuple[np.ndarray, np.ndarray] | None = None
-
+    def _init_qp(self, levels: list[tuple[int, ...]], settings: dict[str, float]) -> None:
+        """The two reused DAQP workspaces: the exact QP E and the hierarchical QP."""
+        n_a, n_v = self.n_a, self.n_v
         # constraint vectors: first n_a entries are the simple bounds (on z), then the n_v rows
         m = n_a + n_v
         self._bu = np.zeros(m)   # shared by both DAQP models (they keep a pointer to it)
@@ -204,7 +221,6 @@ class ControlAllocator:
         breaks = [n_a]
         for lv in levels:
             breaks.append(breaks[-1] + len(lv))
-        settings = {"iter_limit": int(iter_limit), "rho_soft": float(rho_soft)}
 
         # placeholder feasible data for the set-up (bounds [0, 1], v = A * 0.5)
         self._bu_z[:] = 1.0
@@ -231,6 +247,7 @@ class ControlAllocator:
     def from_airframe(
         cls,
         airframe: AirframeConfig,
+        params: Mapping[str, float] | None = None,
         *,
         priorities: Sequence[Sequence[int]] | None = MULTIROTOR_PRIORITIES,
         actuator_weights: np.ndarray | None = None,
@@ -238,7 +255,9 @@ class ControlAllocator:
     ) -> ControlAllocator:
         """Allocator for a multirotor airframe: effort = rotor thrust (N), v = [Mx, My, Mz, T].
 
-        Other keyword arguments go to the constructor."""
+        ``params`` is accepted for the stage interface (``from_airframe(airframe, params)``) and
+        not read: the allocator reads no parameter (its direction policy comes with each step's
+        ReconfigurationCommand). Other keyword arguments go to the constructor."""
         return cls(multirotor_effectiveness(airframe), priorities=priorities,
                    actuator_weights=actuator_weights, axes=MULTIROTOR_AXES, **kwargs)
 
@@ -304,13 +323,20 @@ class ControlAllocator:
         u_max: np.ndarray,
         effectiveness: np.ndarray | None = None,
         weights: np.ndarray | None = None,
+        command: ReconfigurationCommand | None = None,
     ) -> tuple[ActuatorSetpoint, AllocatorStatus]:
         """Allocate ``v_demand`` (n_v,) within [u_min, u_max] (n_a,) each.
 
         ``effectiveness`` (n_a,) in [0, 1] scales B's columns (None = all 1); ``weights`` (n_a,)
-        is W_u's diagonal (None = the constructor's). Returns the effort (rotor thrust in N for
-        a multirotor) and the status. The arrays passed in are not kept.
+        is W_u's diagonal (None = the constructor's); ``command`` (the reconfiguration stage's)
+        sets the DFTC direction policy, axes and weights. Returns the effort (rotor thrust in N
+        for a multirotor) and the status; the status carries B_eff and the bounds of this step
+        (the bounds are the arrays passed in, kept until the next step).
         """
+        if command is not None:
+            self.direction_policy = command.direction_policy
+            self.direction_axes = command.direction_axes
+            self.direction_weights = command.direction_weights
         if (effectiveness is not None or weights is not None or not self._eff_nominal
                 or not self._w_is_default):
             self._set_columns(effectiveness, weights)
@@ -369,14 +395,14 @@ class ControlAllocator:
         tol_u, tol_v = self.tol_u, self.tol_v
         status = AllocatorStatus(
             now_us, achieved, unallocated, u >= u_max - tol_u, u <= u_min + tol_u,
-            unallocated > tol_v, unallocated < -tol_v, ok, self.fallback_count, iterations)
+            unallocated > tol_v, unallocated < -tol_v, ok, self.fallback_count, iterations,
+            b_effective=self._b_eff, u_min=u_min, u_max=u_max)
         return ActuatorSetpoint(now_us, u), status
 
     def _shape_direction(self, v: np.ndarray, u_min: np.ndarray,
                          u_max: np.ndarray) -> np.ndarray | None:
         """The demand with its torque rows scaled back into the attainable set along the
         policy's direction (see ``direction_policy``), or None when the torque is attainable."""
-        from ftcstack.fdd.saturation import AttainableTorque   # the LP (no import cycle)
         axes = self.direction_axes
         lp = self._attainable.get(axes)
         if lp is None:

@@ -1,8 +1,9 @@
 """The post-fault attainable set of a multirotor: what the remaining actuators can still do.
 
 Small linear programs (``scipy.optimize.linprog``, HiGHS) over the rotor thrusts u (N) with the
-effective effectiveness B_eff = B diag(e) (REFERENCE §003 re-allocation) and the thrust bounds
-u_min <= u <= u_max of :meth:`MultirotorMotorOutput.thrust_bounds` (dead rotors, e_i = 0, are
+effective effectiveness B_eff = B diag(e) (the re-allocation of Theilliol, Zhang, Chamseddine et
+al., "Fault-Tolerant Control Methods Design: Applications to UAVs Testbed") and the thrust
+bounds u_min <= u <= u_max of :meth:`MultirotorMotorOutput.thrust_bounds` (dead rotors, e_i = 0, are
 fixed at 0: they are out of the problem). With v = B_eff u = [Mx, My, Mz, T] and W = m g:
 
 * hover:          exists u with v = [0, 0, 0, W]                               (feasibility)
@@ -27,7 +28,7 @@ Classification (``mode``):
                      controllable (no margin): the allocator gives yaw up (it is last already)
                      and the controllers stop fighting it
 * ``relaxed_hover``: compensable but with no roll/pitch margin at a fixed heading: only the
-                     spinning *relaxed hover* of REFERENCE §003 (quadrotor with a motor lost)
+                     spinning *relaxed hover* of Theilliol et al. (quadrotor with a motor lost)
 * ``none``:          not compensable: nothing can hold the vehicle
 
 Off the per-tick path: :class:`AttainableSetMonitor` recomputes only when the effectiveness
@@ -39,6 +40,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
+from typing import ClassVar, Mapping
 
 import numpy as np
 from scipy.optimize import linprog
@@ -46,10 +48,29 @@ from scipy.optimize import linprog
 from ftcstack.allocation.effectiveness import multirotor_effectiveness
 from ftcstack.allocation.motor_output import MultirotorMotorOutput
 from ftcstack.config import AirframeConfig
+from ftcstack.params import ParamStage, ParamStore
 from ftcstack.topics import AttainableSet
 
 G_M_S2 = 9.80665
 MODES = ("full", "yaw_free", "relaxed_hover", "none")
+#: the monitor re-checks the battery's sag every this many calls (once a second at 250 Hz)
+SAG_RECHECK_CALLS = 250
+
+
+@dataclass(frozen=True, slots=True)
+class AttainableSettings:
+    """Classification thresholds of the attainable set (CA_MARGIN_MIN, CA_RP_TOL, CA_TW_MIN)
+    and the monitor's recompute threshold (CA_ATT_DE)."""
+
+    margin_min_frac: float
+    rp_tol_frac: float
+    tw_min: float
+    de_threshold: float
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, float]) -> "AttainableSettings":
+        return cls(float(params["CA_MARGIN_MIN"]), float(params["CA_RP_TOL"]),
+                   float(params["CA_TW_MIN"]), float(params["CA_ATT_DE"]))
 
 
 def _lp(c: np.ndarray, a_eq: np.ndarray | None, b_eq: np.ndarray | None,
@@ -65,28 +86,22 @@ def _lp(c: np.ndarray, a_eq: np.ndarray | None, b_eq: np.ndarray | None,
 class AttainableSetAnalyzer:
     """LPs on one airframe's B, for any effectiveness vector and thrust bounds.
 
-    ``margin_min_frac``: smallest margin (fraction of the healthy one) that counts as control of
-    an axis; ``rp_tol_frac``: compensability tolerance on the roll/pitch residual (fraction of
-    the healthy roll/pitch margin)."""
+    ``settings``: ``margin_min_frac``, the smallest margin (fraction of the healthy one) that
+    counts as control of an axis; ``rp_tol_frac``, the compensability tolerance on the
+    roll/pitch residual (fraction of the healthy roll/pitch margin); ``tw_min``, the smallest
+    thrust-to-weight left for hover to count as possible."""
 
     def __init__(self, b_nominal: np.ndarray, weight_n: float, u_min: np.ndarray,
-                 u_max: np.ndarray, *, margin_min_frac: float = 0.05,
-                 rp_tol_frac: float = 0.05, tw_min: float = 1.05) -> None:
+                 u_max: np.ndarray, settings: AttainableSettings) -> None:
         b = np.asarray(b_nominal, dtype=float)
         if b.ndim != 2 or b.shape[0] != 4 or not np.all(np.isfinite(b)):
             raise ValueError("b_nominal must be a finite (4, n) multirotor effectiveness")
         if not (math.isfinite(weight_n) and weight_n > 0.0):
             raise ValueError(f"weight_n must be finite and > 0, got {weight_n}")
-        if not 0.0 < margin_min_frac < 1.0 or not 0.0 <= rp_tol_frac < 1.0:
-            raise ValueError("margin_min_frac must be in (0, 1), rp_tol_frac in [0, 1)")
         self.b = b
         self.n = b.shape[1]
         self.weight_n = float(weight_n)
-        self.margin_min_frac = float(margin_min_frac)
-        self.rp_tol_frac = float(rp_tol_frac)
-        if not (math.isfinite(tw_min) and tw_min >= 1.0):
-            raise ValueError(f"tw_min must be >= 1, got {tw_min}")
-        self.tw_min = float(tw_min)
+        self.set_thresholds(settings)
         self.u_min = self._check_bounds(u_min, u_max)[0]
         self.u_max = np.asarray(u_max, dtype=float).copy()
         healthy = self._margins(np.ones(self.n), self.u_min, self.u_max, yaw_free=False)
@@ -98,13 +113,27 @@ class AttainableSetAnalyzer:
                                         yaw_free=True)
 
     @classmethod
-    def from_airframe(cls, airframe: AirframeConfig, voltage_v: float | None = None,
-                      **kwargs) -> AttainableSetAnalyzer:
-        """Nominal B and mass of ``airframe``; bounds at ``voltage_v`` (default 3.7 V/cell)."""
+    def from_airframe(cls, airframe: AirframeConfig, settings: AttainableSettings | None = None,
+                      voltage_v: float | None = None) -> AttainableSetAnalyzer:
+        """Nominal B and mass of ``airframe``; bounds at ``voltage_v`` (default 3.7 V/cell);
+        ``settings`` default: from the parameter table's defaults."""
         mo = MultirotorMotorOutput.from_airframe(airframe)
         v = airframe.battery.cells * 3.7 if voltage_v is None else voltage_v
         lo, hi = mo.thrust_bounds(v)
-        return cls(multirotor_effectiveness(airframe), airframe.mass_kg * G_M_S2, lo, hi, **kwargs)
+        if settings is None:
+            settings = AttainableSettings.from_params(ParamStore())
+        return cls(multirotor_effectiveness(airframe), airframe.mass_kg * G_M_S2, lo, hi, settings)
+
+    def set_thresholds(self, settings: AttainableSettings) -> None:
+        """New classification thresholds (checked); the LPs themselves do not depend on them."""
+        mmin, rp_tol, tw_min = settings.margin_min_frac, settings.rp_tol_frac, settings.tw_min
+        if not 0.0 < mmin < 1.0 or not 0.0 <= rp_tol < 1.0:
+            raise ValueError("margin_min_frac must be in (0, 1), rp_tol_frac in [0, 1)")
+        if not (math.isfinite(tw_min) and tw_min >= 1.0):
+            raise ValueError(f"tw_min must be >= 1, got {tw_min}")
+        self.margin_min_frac = float(mmin)
+        self.rp_tol_frac = float(rp_tol)
+        self.tw_min = float(tw_min)
 
     def _check_bounds(self, u_min, u_max) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
         lo = np.asarray(u_min, dtype=float)
@@ -232,23 +261,68 @@ def _max_tilt(thrust_max_n: float, weight_n: float) -> float:
     return math.acos(weight_n / thrust_max_n)
 
 
-class AttainableSetMonitor:
-    """Keeps the :class:`AttainableSet` of the effectiveness in use up to date (autopilot side).
+class AttainableSetMonitor(ParamStage):
+    """Keeps the :class:`AttainableSet` of the effectiveness in use up to date (a stage).
 
     ``update(now_us, effectiveness, u_min, u_max)`` re-runs the LPs only when an effectiveness
-    moved by more than ``de_threshold`` (or a rotor died or came back) or the largest thrust
+    moved by more than ``CA_ATT_DE`` (or a rotor died or came back) or the largest thrust
     bound by more than 3 % since the last analysis; otherwise it returns the cached set.
-    ``changed`` tells whether the last update recomputed."""
+    ``changed`` tells whether the last update recomputed. :meth:`step` is the per-tick entry:
+    it updates when the effectiveness changed since the last call, and every
+    ``SAG_RECHECK_CALLS`` calls for the battery's sag. A parameter change re-analyses at the
+    next step."""
 
-    def __init__(self, analyzer: AttainableSetAnalyzer, de_threshold: float = 0.02) -> None:
+    PARAMS: ClassVar[tuple[str, ...]] = ("CA_MARGIN_MIN", "CA_RP_TOL", "CA_TW_MIN", "CA_ATT_DE")
+
+    def __init__(self, analyzer: AttainableSetAnalyzer, params: Mapping[str, float]) -> None:
         self.analyzer = analyzer
-        self.de_threshold = float(de_threshold)
+        self._reanalyse = False
+        self.configure(params)
         self.current = analyzer.analyse(np.ones(analyzer.n))
         self._u_max_ref = float(np.max(analyzer.u_max))
         self.changed = False
         self.recomputes = 0
         self._last_in: np.ndarray | None = None
         self._healthy = True
+        self._prev_e = np.ones(analyzer.n)
+        self._calls = 0
+        self._reanalyse = False
+
+    @classmethod
+    def from_airframe(cls, airframe: AirframeConfig,
+                      params: Mapping[str, float]) -> "AttainableSetMonitor":
+        return cls(AttainableSetAnalyzer.from_airframe(airframe, AttainableSettings.from_params(params)),
+                   params)
+
+    def configure(self, params: Mapping[str, float]) -> None:
+        self.settings = AttainableSettings.from_params(params)
+        self.analyzer.set_thresholds(self.settings)
+        self.de_threshold = self.settings.de_threshold
+        self._reanalyse = True
+
+    def step(self, now_us: int, effectiveness: np.ndarray, u_min: np.ndarray,
+             u_max: np.ndarray) -> AttainableSet:
+        """Per tick: :meth:`update` when ``effectiveness`` differs from the last call's, every
+        ``SAG_RECHECK_CALLS`` calls, or after a parameter change; else the cached set."""
+        changed = bool((effectiveness != self._prev_e).any())
+        if changed:
+            self._prev_e = np.array(effectiveness, dtype=float)
+        calls = self._calls
+        self._calls = calls + 1
+        if self._reanalyse:
+            self._reanalyse = False
+            self._last_in = np.array(effectiveness, dtype=float)
+            e = np.clip(np.nan_to_num(effectiveness, nan=0.0), 0.0, 1.0)
+            self.current = self.analyzer.analyse(e, u_min, u_max, now_us)
+            self._u_max_ref = float(u_max.max())
+            self._healthy = bool(np.all(self.current.effectiveness == 1.0))
+            self.changed = True
+            self.recomputes += 1
+            return self.current
+        if changed or calls % SAG_RECHECK_CALLS == 0:
+            return self.update(now_us, effectiveness, u_min, u_max)
+        self.changed = False
+        return self.current
 
     def update(self, now_us: int, effectiveness: np.ndarray, u_min: np.ndarray,
                u_max: np.ndarray) -> AttainableSet:
@@ -273,10 +347,10 @@ class AttainableSetMonitor:
         return self.current
 
 
-def pair_table(airframe: AirframeConfig, voltage_v: float | None = None
-               ) -> dict[tuple[int, int], AttainableSet]:
+def pair_table(airframe: AirframeConfig, voltage_v: float | None = None,
+               settings: AttainableSettings | None = None) -> dict[tuple[int, int], AttainableSet]:
     """For every pair of rotors lost (1-based motor numbers), the attainable set."""
-    an = AttainableSetAnalyzer.from_airframe(airframe, voltage_v)
+    an = AttainableSetAnalyzer.from_airframe(airframe, settings, voltage_v)
     out = {}
     for i, j in itertools.combinations(range(an.n), 2):
         e = np.ones(an.n)
@@ -285,4 +359,5 @@ def pair_table(airframe: AirframeConfig, voltage_v: float | None = None
     return out
 
 
-__all__ = ["AttainableSetAnalyzer", "AttainableSetMonitor", "MODES", "pair_table"]
+__all__ = ["AttainableSetAnalyzer", "AttainableSetMonitor", "AttainableSettings", "MODES",
+           "SAG_RECHECK_CALLS", "pair_table"]

@@ -1,7 +1,8 @@
 """Rotor thrust setpoints (N) -> ESC duty, using the measured battery voltage.
 
-Steady-state BLDC + propeller (REFERENCE §003 motor draw, with J_m w' = 0 and no static
-friction), for the airframe's nominal motor (:class:`ftcstack.config.MotorConfig`):
+Steady-state BLDC + propeller (the motor draw model of Theilliol, Zhang, Chamseddine et al.,
+"Fault-Tolerant Control Methods Design: Applications to UAVs Testbed", with J_m w' = 0 and no
+static friction), for the airframe's nominal motor (:class:`ftcstack.config.MotorConfig`):
 
     w    = sqrt(T / k_T)                        rotor speed for thrust T
     i    = (k_Q w^2 + D_f w) / K_E              current that balances drag + viscous friction
@@ -20,10 +21,13 @@ wake) is in the effectiveness matrix B, not here.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import ClassVar, Mapping
 
 import numpy as np
 
 from ftcstack.config import AirframeConfig, MotorConfig
+from ftcstack.params import ParamStage
 from ftcstack.topics import ActuatorCommand, ActuatorSetpoint
 
 
@@ -119,3 +123,51 @@ class MultirotorMotorOutput:
         if not armed:
             return ActuatorCommand(now_us, np.full(self.n, np.nan))
         return ActuatorCommand(now_us, self.duty(setpoint.effort, voltage_v))
+
+
+@dataclass(frozen=True, slots=True)
+class MotorOutputSettings:
+    """What :meth:`MotorOutputStage.configure` derives from the parameters."""
+
+    spoolup_time_s: float            # COM_SPOOLUP_TIME
+
+
+class MotorOutputStage(ParamStage):
+    """The output task: the allocated rotor thrusts -> ESC duty (:class:`MultirotorMotorOutput`
+    ``model``); disarmed: stopped (NaN); armed without a setpoint: idle, ramped from stopped
+    over ``COM_SPOOLUP_TIME`` after arming, ``d = d_idle min(1, (t - t_arm) / t_spool)``."""
+
+    PARAMS: ClassVar[tuple[str, ...]] = ("COM_SPOOLUP_TIME",)
+
+    def __init__(self, model: MultirotorMotorOutput, params: Mapping[str, float]) -> None:
+        self.model = model
+        self.n = model.n
+        self.configure(params)
+
+    @classmethod
+    def from_airframe(cls, airframe: AirframeConfig,
+                      params: Mapping[str, float]) -> "MotorOutputStage":
+        return cls(MultirotorMotorOutput.from_airframe(airframe), params)
+
+    def configure(self, params: Mapping[str, float]) -> None:
+        self.settings = MotorOutputSettings(params["COM_SPOOLUP_TIME"])
+
+    def thrust_bounds(self, voltage_v: float | None) -> tuple[np.ndarray, np.ndarray]:
+        """The allocator's per-rotor thrust bounds (N) at the measured voltage."""
+        return self.model.thrust_bounds(voltage_v)
+
+    def step(self, now_us: int, setpoint: ActuatorSetpoint | None, voltage_v: float | None,
+             armed: bool, spooling_up: bool, arm_time_us: int) -> ActuatorCommand:
+        """The ActuatorCommand of this tick (``spooling_up``: within the spool-up time after
+        arming at ``arm_time_us``)."""
+        if not armed:
+            duty = np.full(self.n, np.nan)
+        elif setpoint is None:
+            idle = self.model.duty_idle
+            if spooling_up:   # ramp from stopped to idle
+                spool = self.settings.spoolup_time_s
+                idle *= min(1.0, (now_us - arm_time_us) * 1e-6 / spool) if spool > 0 else 1.0
+            duty = np.full(self.n, idle)
+        else:
+            duty = self.model.duty(setpoint.effort, voltage_v)
+        return ActuatorCommand(now_us, duty)

@@ -59,14 +59,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar, Mapping, Sequence
 
 import numpy as np
 from scipy.special import chdtri, erfc
 
 from ftcstack.estimation.geo import LocalFrame
 from ftcstack.frames import isa_altitude_m, isa_height_per_pa
-from ftcstack.topics import GpsSample, ImuSample, SensorFrame, StateEstimate
+from ftcstack.params import ParamStage
+from ftcstack.topics import EstimatorRequest, GpsSample, ImuSample, SensorFrame, StateEstimate
 
 if TYPE_CHECKING:
     from ftcstack.config import AirframeConfig
@@ -126,7 +127,14 @@ class EkfHealth:
     time_since_gps_fusion_s: float   # inf = never
 
 
-class AttitudePositionEkf:
+@dataclass(frozen=True, slots=True)
+class EkfSettings:
+    """What :meth:`AttitudePositionEkf.configure` derives from the parameters."""
+
+    mag_declination_rad: float       # EKF2_MAG_DECL in rad
+
+
+class AttitudePositionEkf(ParamStage):
     """15-state error-state EKF: attitude, velocity NED, position NED, gyro and accel biases.
 
     Build with :meth:`from_config`; call :meth:`step` once per IMU sample. See the module
@@ -203,7 +211,9 @@ class AttitudePositionEkf:
     """Length of the delayed-state ring buffer (largest GPS delay handled)."""
     mag_declination_rad: float = 0.0
     """Magnetic declination of the flying site (true minus magnetic north, + east; PX4
-    EKF2_MAG_DECL). Set from a chart or the WMM for the site."""
+    EKF2_MAG_DECL). Set from a chart or the WMM for the site (configure: EKF2_MAG_DECL)."""
+
+    PARAMS: ClassVar[tuple[str, ...]] = ("EKF2_MAG_DECL",)
 
     def __init__(
         self,
@@ -222,8 +232,10 @@ class AttitudePositionEkf:
         mag_noise_gauss: float,
         gravity_m_s2: float = 9.80665,
         mag_declination_rad: float | None = None,
+        params: Mapping[str, float] | None = None,
     ) -> None:
-        """Noise figures are data-sheet values (see :meth:`from_config`)."""
+        """Noise figures are data-sheet values (see :meth:`from_config`); ``params`` (the
+        parameter store) configures the declination (:meth:`configure`)."""
         if not (imu_rate_hz > 0.0 and gravity_m_s2 > 0.0):
             raise ValueError("imu_rate_hz and gravity_m_s2 must be > 0")
         self.imu_rate_hz = float(imu_rate_hz)
@@ -264,15 +276,25 @@ class AttitudePositionEkf:
         self._var_max = np.array([1.0] * 3 + [1e4] * 3 + [1e8] * 3
                                  + [max(1e-2, 100 * self.gyro_bias_init_rad_s ** 2)] * 3
                                  + [max(1.0, 100 * self.accel_bias_init_m_s2 ** 2)] * 3)
+        if params is not None:
+            self.configure(params)
         self.reset()
+
+    def configure(self, params: Mapping[str, float]) -> None:
+        """EKF2_MAG_DECL (deg) -> the declination used by the alignment and the heading
+        fusion (takes effect at the next mag update)."""
+        self.settings = EkfSettings(math.radians(params["EKF2_MAG_DECL"]))
+        self.mag_declination_rad = self.settings.mag_declination_rad
 
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_config(cls, airframe: "AirframeConfig", gravity_m_s2: float = 9.80665,
-                    mag_declination_deg: float | None = None) -> "AttitudePositionEkf":
+                    mag_declination_deg: float | None = None,
+                    params: Mapping[str, float] | None = None) -> "AttitudePositionEkf":
         """Noise figures from ``airframe.sensors`` (data-sheet values, never tuned per test).
 
-        ``mag_declination_deg``: the site's declination (None keeps the class default, 0)."""
+        ``mag_declination_deg``: the site's declination (None keeps the class default, 0);
+        ``params``: configure from the parameter store instead (EKF2_MAG_DECL)."""
         s = airframe.sensors
         return cls(
             imu_rate_hz=s.imu.rate_hz,
@@ -290,7 +312,14 @@ class AttitudePositionEkf:
             gravity_m_s2=gravity_m_s2,
             mag_declination_rad=None if mag_declination_deg is None
             else math.radians(mag_declination_deg),
+            params=params,
         )
+
+    @classmethod
+    def from_airframe(cls, airframe: "AirframeConfig",
+                      params: Mapping[str, float]) -> "AttitudePositionEkf":
+        """The stage interface: noise figures of ``airframe``, configured from ``params``."""
+        return cls.from_config(airframe, params=params)
 
     def reset(self) -> None:
         """Back to the power-on state: not aligned, no origin, counters cleared."""
@@ -453,6 +482,22 @@ class AttitudePositionEkf:
                     P[:, i] *= k
         self._condition()
         self.bias_resets += 1
+
+    def apply_requests(self, requests: Sequence[EstimatorRequest]) -> None:
+        """Apply the FDD's requests in order: ``exclude`` / ``include`` a sensor
+        (:meth:`exclude`), ``reset_bias`` of the gyro or accel (:meth:`reset_bias`)."""
+        for r in requests:
+            if r.kind == "exclude":
+                self.exclude(r.sensor, True)
+            elif r.kind == "include":
+                self.exclude(r.sensor, False)
+            elif r.kind == "reset_bias":
+                if r.att_std_rad is None:
+                    self.reset_bias(r.sensor, r.bias_frd, r.std)
+                else:
+                    self.reset_bias(r.sensor, r.bias_frd, r.std, att_std_rad=r.att_std_rad)
+            else:
+                raise ValueError(f"apply_requests: unknown request {r.kind!r} ({r.sensor})")
 
     def health(self) -> EkfHealth:
         """Snapshot of the innovation test ratios and counters."""

@@ -1,4 +1,4 @@
-"""Re-allocation and the post-fault attainable set (issue 4 item 3): the LPs of
+"""Re-allocation and the post-fault attainable set: the LPs of
 ftcstack.allocation.attainable on the three airframes, cross-checked against closed forms and
 the QP allocator; the controllers' yaw-free mode; the commander's reaction."""
 
@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from ftcstack.allocation import ControlAllocator, MultirotorMotorOutput, multirotor_effectiveness
-from ftcstack.allocation.attainable import AttainableSetAnalyzer, AttainableSetMonitor, pair_table
+from ftcstack.allocation.attainable import (AttainableSetAnalyzer, AttainableSetMonitor,
+                                            AttainableSettings, pair_table)
 from ftcstack.commander import Commander
 from ftcstack.config import load_airframe
 from ftcstack.control import RateController
@@ -77,7 +78,8 @@ def test_hexa_pnpnpn_one_motor_lost_gives_up_yaw_and_ppnnpn_would_not(analyzers)
     spins = dict(zip(order, (1, 1, -1, -1, 1, -1)))       # P P N N P N
     b = multirotor_effectiveness(af)
     b[2] = np.abs(b[2]) * np.array([spins[i] for i in range(6)])
-    alt = AttainableSetAnalyzer(b, an.weight_n, an.u_min, an.u_max)
+    alt = AttainableSetAnalyzer(b, an.weight_n, an.u_min, an.u_max,
+                                AttainableSettings.from_params(ParamStore()))
     modes = [alt.analyse(_lost(6, m)).mode for m in range(1, 7)]
     print("PPNNPN hexa, one rotor lost:", modes)
     assert "full" in modes
@@ -130,7 +132,7 @@ def test_octo_lp_thrust_limit_agrees_with_the_qp_allocator(analyzers) -> None:
 
 def test_monitor_recomputes_only_when_the_effectiveness_moves(analyzers) -> None:
     an = analyzers["octo_x8_coax"]
-    mon = AttainableSetMonitor(an, de_threshold=0.02)
+    mon = AttainableSetMonitor(an, ParamStore())         # CA_ATT_DE 0.02
     e = np.ones(8)
     assert mon.update(0, e, an.u_min, an.u_max).mode == "full" and not mon.changed
     e[4] = 0.99
@@ -150,7 +152,8 @@ def test_bad_input_gives_clear_errors(analyzers) -> None:
     with pytest.raises(ValueError, match="bounds"):
         an.analyse(np.ones(4), np.full(4, 2.0), np.full(4, 1.0))
     with pytest.raises(ValueError, match="weight"):
-        AttainableSetAnalyzer(an.b, float("nan"), an.u_min, an.u_max)
+        AttainableSetAnalyzer(an.b, float("nan"), an.u_min, an.u_max,
+                              AttainableSettings.from_params(ParamStore()))
     s = an.analyse(np.array([np.nan, 1.0, 1.0, 1.0]))       # NaN = dead
     assert s.dead.tolist() == [True, False, False, False]
 
