@@ -44,7 +44,7 @@ from ftcstack.fdd.stage import FaultDetection
 from ftcstack.health.battery import BatteryMonitor
 from ftcstack.health.reliability import ReliabilityMonitor
 from ftcstack.params import ParamRouter, ParamStage, ParamStore
-from ftcstack.stages import ROLES, build_stage, check_overrides
+from ftcstack.stages import build_stage, check_overrides
 from ftcstack.topics import (ActuatorCommand, ActuatorSetpoint, AllocatorStatus, AttainableSet,
                              AttitudeSetpoint, AttitudeTracking, BatteryHealth, FaultReport,
                              LandedState, NavState, RateSetpoint, ReconfigurationCommand,
@@ -110,6 +110,14 @@ class MultirotorAutopilot:
         self._init_topics()
         #: the one parameter path: a change of a name calls configure of the stages reading it
         self.router = ParamRouter(self.params)
+        self._register_param_stages()
+
+    def _register_param_stages(self) -> None:
+        """Register the stages that read parameters with the router, by role: each role of the
+        seam whose class is a ParamStage (the stack's own estimator, attainable set,
+        reconfiguration and motor output are; a replacement may be). The stages named in
+        PARAM_ROLES_PENDING are registered here by their role, one line each, once they are
+        ParamStages."""
         for role, stage in self.stage_roles().items():
             if isinstance(stage, ParamStage):
                 self.router.register(role, stage)

@@ -208,7 +208,7 @@ class RotorConfig:
                                              doc="rotor hub position in body FRD")
     spin: Literal["cw", "ccw"] = spec(doc="spin direction seen from above")
     lambda0_per_s: float = spec(lo=0.0, hi=1.0, unit="1/s",
-                                doc="nominal failure rate lambda_i0 (REFERENCE §003)")
+                                doc="nominal failure rate lambda_i0 (Theilliol et al.)")
     beta: float = spec(lo=0.0, hi=100.0, doc="load factor beta_i of lambda_i = lambda_i0 (1 + g)")
     thrust_efficiency: float = spec(1.0, lo=0.1, hi=1.0,
                                     doc="thrust factor (a coaxial lower rotor works in the upper "
@@ -237,7 +237,8 @@ class MotorConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class BatteryConfig:
-    """Li-Po pack, equivalent circuit of REFERENCE §003 (Chen & Rincon-Mora 2006), per cell::
+    """Li-Po pack, equivalent circuit of Theilliol, Zhang, Chamseddine et al., "Fault-Tolerant
+    Control Methods Design: Applications to UAVs Testbed" (Chen & Rincon-Mora 2006), per cell::
 
         SoC' = -I / (3600 C_T),  C_T = C_0 SoH;   V_d' = -V_d / (R_d C_d) + I / C_d
         V_OCV,cell = sum_i ocv_coeffs[i] SoC^i + ocv_ln_coeff SoC ln SoC
@@ -387,7 +388,8 @@ class PerturbationConfig:
 
 @dataclass(frozen=True)
 class ReliabilityBlock:
-    """A reliability block diagram (REFERENCE §003), the airframe's ``reliability`` entry.
+    """A reliability block diagram (Theilliol et al., the reliability-aware allocation), the
+    airframe's ``reliability`` entry.
 
     Grammar (YAML)::
 
@@ -563,7 +565,7 @@ def load_airframe(name_or_path: str | Path) -> AirframeConfig:
 @dataclass(frozen=True)
 class PlantTable:
     """A parameter table of one of the papers' plants (configs/plants/NAME.yaml): every value
-    with its unit and its source (issue 7). ``values[name]`` is a float or an ndarray."""
+    with its unit and its source. ``values[name]`` is a float or an ndarray."""
 
     name: str
     description: str

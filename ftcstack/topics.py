@@ -280,11 +280,13 @@ class FaultReport:
       ~1 when healthy); ``actuator_stats`` the same per single-actuator hypothesis filter.
     * ``effectiveness``: online estimate in [0, 1] (1 = healthy, 0 = dead) with 1-sigma
       ``effectiveness_std``; ``effectiveness_accepted`` what the mixer uses: an estimate enters
-      only once it has settled (REFERENCE §004 reconfiguration condition), 1 elsewhere.
+      only once it has settled (the reconfiguration condition of Nabil, Sobaih & Abou Zalam,
+      "Active Fault Tolerant Control of Unmanned Underwater Vehicles", 2013), 1 elsewhere.
     * ``esc_fault``: direct ESC-telemetry evidence per actuator (commanded vs measured speed or
       current), all False when ESC telemetry is off.
     * ``saturation_depth`` a(t) = |commanded| / |attainable along the same direction| and its
-      moving-window effective depth ``saturation_depth_eff`` a_eff (REFERENCE §000);
+      moving-window effective depth ``saturation_depth_eff`` a_eff (Zhu et al., "Direct Fault
+      Tolerant RLV Attitude Control - A Singular Perturbation Approach", AIAA GNC 2002);
       ``cutback_gain`` K_eff = 1 / a_eff when a_eff > 1 else 1; ``min_time_s`` the
       minimum-time indicator T_min (NaN = not computed).
     """
@@ -362,7 +364,8 @@ class FleetGuidance:
 @dataclass(frozen=True, slots=True)
 class BatteryHealth:
     """The battery health monitor's output (:mod:`ftcstack.health.battery`), from the measured
-    pack voltage and current only (REFERENCE §003 "Battery PHM"). Times in s, NaN = not known
+    pack voltage and current only (the battery PHM of Theilliol, Zhang, Chamseddine et al.,
+    "Fault-Tolerant Control Methods Design: Applications to UAVs Testbed"). Times in s, NaN = not known
     yet; ``current_a`` > 0 while discharging. Published at the monitor's rate."""
 
     timestamp_us: int
@@ -391,7 +394,9 @@ class BatteryHealth:
 
 @dataclass(frozen=True, slots=True)
 class ReliabilityReport:
-    """Actuator and system reliability (REFERENCE §003, ``ftcstack.health.reliability``).
+    """Actuator and system reliability (the reliability-aware allocation of Theilliol et al.,
+    "Fault-Tolerant Control Methods Design: Applications to UAVs Testbed";
+    ``ftcstack.health.reliability``).
 
     lambda_i(t) = lambda0_i (1 + beta_i mean(u_i^2)) (1/s, u normalised to the actuator's
     maximum), R_i(t) = exp(-integral lambda_i), ``system_reliability`` R_g from the airframe's
@@ -415,8 +420,8 @@ class AttainableSet:
     hover thrust T = m_nom g unless said otherwise.
 
     ``mode``: "full" (hover with zero moments, margin on all three axes), "yaw_free" (roll/pitch
-    controllable, yaw given up), "relaxed_hover" (only the spinning relaxed hover of REFERENCE
-    §003), "none" (not compensable: cannot hold the vehicle)."""
+    controllable, yaw given up), "relaxed_hover" (only the spinning relaxed hover of Theilliol
+    et al.), "none" (not compensable: cannot hold the vehicle)."""
 
     timestamp_us: int
     effectiveness: np.ndarray            # (n_a,) the effectiveness analysed
@@ -575,8 +580,8 @@ __all__ = [name for name in dir() if not name.startswith("_") and name not in {"
 # ---------------------------------------------------------------------- the papers' own plants
 @dataclass(frozen=True, slots=True)
 class PlantSample:
-    """What the stack of one of the papers' plants (issue 7: longitudinal aircraft, RLV attitude,
-    UUV steering, TRMS) sees in one sample: the measured outputs ``y`` and the measured actuator
+    """What the stack of one of the papers' plants (longitudinal aircraft, RLV attitude, UUV
+    steering, TRMS) sees in one sample: the measured outputs ``y`` and the measured actuator
     outputs ``u_measured`` (NaN where the plant has no such measurement), in the order and SI
     units its plant module documents. Never the plant's state itself."""
 

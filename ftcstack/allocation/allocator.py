@@ -1,6 +1,7 @@
 """Constrained control allocation with strict (lexicographic) priorities, solved by DAQP.
 
-Problem (REFERENCE §003, two-stage method, generalised to priority levels). With the virtual
+Problem (the two-stage method of Theilliol, Zhang, Chamseddine et al., "Fault-Tolerant Control
+Methods Design: Applications to UAVs Testbed", generalised to priority levels). With the virtual
 axes split into priority levels L_1 > L_2 > ... > L_K (for a multirotor
 ``[roll, pitch] > [thrust] > [yaw]``, see :data:`MULTIROTOR_PRIORITIES`):
 
@@ -43,16 +44,16 @@ plus a large roll demand: thrust is raised), as PX4's ``ControlAllocationSequent
 with airmode (roll/pitch desaturated by shifting thrust, yaw reduced last) and ArduPilot's
 ``AP_MotorsMatrix`` (throttle moved to make room for roll/pitch) do: a multirotor that loses
 attitude control loses everything, a thrust error is a transient altitude error. Yaw comes
-last (a quadrotor with a dead motor flies "relaxed hover" spinning in yaw, REFERENCE §003). As
+last (a quadrotor with a dead motor flies "relaxed hover" spinning in yaw, Theilliol et al.). As
 with airmode, the vehicle may therefore climb a little at zero throttle when it is asked for
 large torques, so the controllers must not demand torque on the ground (disarmed/landed). Within
 the roll/pitch level the (W_v-weighted) least-squares torque is kept, which does not preserve
-the direction of an unattainable torque; the DFTC cutback (REFERENCE §000) uses
+the direction of an unattainable torque; the DFTC cutback (Zhu et al., AIAA GNC 2002) uses
 ``unallocated``/``limit_*`` to scale demands back into the attainable set. Another order (e.g.
 ``((0, 1, 3), (2,))``: thrust weighted together with roll/pitch) is a constructor argument.
 
 Fallback: if DAQP fails or returns non-finite values, the clipped weighted pseudo-inverse
-u = u_pref + W_u^-1 (B_eff W_u^-1)^+ (v - B_eff u_pref) is used (REFERENCE §003), counted in
+u = u_pref + W_u^-1 (B_eff W_u^-1)^+ (v - B_eff u_pref) is used (Theilliol et al.), counted in
 ``AllocatorStatus.fallback_count`` and logged at most once per second (simulated time).
 
 Solver choice and timings: :mod:`ftcstack.allocation.solver_choice`.
@@ -91,7 +92,7 @@ class ControlAllocator:
         ``None`` = one level holding all axes (plain weighted least squares).
     axis_weights : (n_v,) diagonal of W_v (relative weight of axes within one level).
     actuator_weights : (n_a,) default diagonal of W_u (> 0; larger = used less), e.g. the
-        reliability weights of REFERENCE §003.
+        reliability weights of Theilliol et al.'s reliability-aware allocation.
     u_pref : (n_a,) preferred effort the regulariser pulls towards (default 0: least effort).
     axes : names of the virtual axes (for logs).
     tol_u : saturation flag tolerance on the effort (effort unit).
@@ -306,7 +307,7 @@ class ControlAllocator:
             return
         np.divide(1.0, w, out=self._w_inv)
         np.multiply(self._a_nominal, e * self._w_inv, out=self._a)
-        np.multiply(self._b_nominal, e, out=self._b_eff)
+        self._b_eff = self._b_nominal * e      # a new array: published statuses keep theirs
         if self._has_pref:
             np.multiply(w, self._neg_u_pref, out=self._f)
             self._qp_e.update(A=self._a, f=self._f)
@@ -351,10 +352,35 @@ class ControlAllocator:
             np.multiply(u_min, self._w, out=self._bl_z)
         self._bu_v[:] = target
         self._bl_v[:] = target
-        iterations = 0
-        z = None
         self.last_bounds = (u_min, u_max)
         self.direction_scale = math.nan
+        z, iterations = self._solve(v, target, u_min, u_max)
+        ok = z is not None
+        if ok:
+            u = z if self._w_unit else np.multiply(z, self._w_inv, out=z)
+            np.maximum(u, u_min, out=u)
+            np.minimum(u, u_max, out=u)
+            achieved = self._b_eff @ u
+            unallocated = v - achieved
+            if not math.isfinite(sum(unallocated.tolist())):
+                ok = False
+        if not ok:
+            u = self._fallback(now_us, v, u_min, u_max)
+            achieved = self._b_eff @ u
+            unallocated = v - achieved
+        tol_u, tol_v = self.tol_u, self.tol_v
+        status = AllocatorStatus(
+            now_us, achieved, unallocated, u >= u_max - tol_u, u <= u_min + tol_u,
+            unallocated > tol_v, unallocated < -tol_v, ok, self.fallback_count, iterations,
+            b_effective=self._b_eff, u_min=u_min, u_max=u_max)
+        return ActuatorSetpoint(now_us, u), status
+
+    def _solve(self, v: np.ndarray, target: np.ndarray, u_min: np.ndarray,
+               u_max: np.ndarray) -> tuple[np.ndarray | None, int]:
+        """Steps 1-3 of the module docstring, with the direction policy's shaping of an
+        unattainable torque (bounds and demand already in the buffers): (z or None, iterations)."""
+        iterations = 0
+        z = None
         if not self._prev_saturated or self.direction_policy:
             qp = self._qp_e
             qp.update(bupper=self._bu, blower=self._bl)
@@ -379,25 +405,7 @@ class ControlAllocator:
             z, iters, all_met = self._solve_hierarchical(target)
             iterations += iters
             self._prev_saturated = not all_met
-        ok = z is not None
-        if ok:
-            u = z if self._w_unit else np.multiply(z, self._w_inv, out=z)
-            np.maximum(u, u_min, out=u)
-            np.minimum(u, u_max, out=u)
-            achieved = self._b_eff @ u
-            unallocated = v - achieved
-            if not math.isfinite(sum(unallocated.tolist())):
-                ok = False
-        if not ok:
-            u = self._fallback(now_us, v, u_min, u_max)
-            achieved = self._b_eff @ u
-            unallocated = v - achieved
-        tol_u, tol_v = self.tol_u, self.tol_v
-        status = AllocatorStatus(
-            now_us, achieved, unallocated, u >= u_max - tol_u, u <= u_min + tol_u,
-            unallocated > tol_v, unallocated < -tol_v, ok, self.fallback_count, iterations,
-            b_effective=self._b_eff, u_min=u_min, u_max=u_max)
-        return ActuatorSetpoint(now_us, u), status
+        return z, iterations
 
     def _shape_direction(self, v: np.ndarray, u_min: np.ndarray,
                          u_max: np.ndarray) -> np.ndarray | None:
@@ -457,7 +465,7 @@ class ControlAllocator:
 
     def _fallback(self, now_us: int, v: np.ndarray, u_min: np.ndarray,
                   u_max: np.ndarray) -> np.ndarray:
-        """Clipped weighted pseudo-inverse u = u_p + W^-1 (B W^-1)^+ (v - B u_p) (REFERENCE §003).
+        """Clipped weighted pseudo-inverse u = u_p + W^-1 (B W^-1)^+ (v - B u_p) (Theilliol et al.).
 
         Non-finite demands count as 0; a non-finite result entry becomes its lower bound."""
         self.fallback_count += 1

@@ -49,7 +49,7 @@ def multirotor_effectiveness(airframe: AirframeConfig) -> np.ndarray:
 
 
 def scale_columns(b: np.ndarray, effectiveness: np.ndarray | None) -> np.ndarray:
-    """B_eff = B diag(effectiveness) (REFERENCE §003 re-allocation after a fault).
+    """B_eff = B diag(effectiveness) (the re-allocation after a fault of Theilliol et al.).
 
     ``effectiveness[i]`` in [0, 1]: 1 healthy, 0 < e < 1 partial loss, 0 dropped actuator.
     Values outside [0, 1] are clipped; ``None`` returns a copy of B. Returns a new array.

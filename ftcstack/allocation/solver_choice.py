@@ -192,19 +192,30 @@ def compare_solvers(
 
     Returns {name: (median_us, p99_us, max |u - u_ref| (N), max |B_eff (u - u_ref)|)} and
     prints a table."""
-    import daqp
-
     airframe = load_airframe("octo_x8_coax")
     b = multirotor_effectiveness(airframe)
     weight = airframe.mass_kg * 9.80665
     problems = _problems(n_problems, seed, b, weight)
-    n_a = b.shape[1]
     refs = [reference_single_level(b, p) for p in problems]
     data = [_single_level_data(b, p) for p in problems]
     for p, d in zip(problems, data):
         p["_qp"] = d
     results: dict[str, tuple[float, float, float, float]] = {}
+    _time_qp_solvers(problems, refs, b, data, print_fn, results)
+    _time_allocator(airframe, problems, b, weight, n_problems, results)
+    print_fn(f"{'solver':50s} {'median us':>9s} {'p99 us':>8s} {'max|du| N':>10s} "
+             f"{'max|B du|':>10s}")
+    for name, (med, p99, err, err_v) in results.items():
+        print_fn(f"{name:50s} {med:9.1f} {p99:8.1f} {err:10.1e} {err_v:10.1e}")
+    return results
 
+
+def _time_qp_solvers(problems: list[dict], refs: list, b: np.ndarray, data: list,
+                     print_fn: Callable[[str], None], results: dict) -> None:
+    """The single-level QP through DAQP directly and every qpsolvers backend."""
+    import daqp
+
+    n_a = b.shape[1]
     empty = np.zeros((0, n_a))
     model = daqp.Model()
     _, _, h0, f0 = data[0]
@@ -239,6 +250,12 @@ def compare_solvers(
         except Exception as err:  # a backend that cannot take the problem is reported, not fatal
             print_fn(f"qpsolvers: {name} failed: {err}")
 
+
+
+def _time_allocator(airframe, problems: list[dict], b: np.ndarray, weight: float,  # noqa: ANN001
+                    n_problems: int, results: dict) -> None:
+    """The lexicographic allocator on the independent problems and two 250 Hz sequences."""
+    n_a = b.shape[1]
     lex_refs = [reference_lexicographic(b, p) for p in problems]
     alloc = ControlAllocator.from_airframe(airframe)
     clock = [0]
@@ -267,12 +284,6 @@ def compare_solvers(
             return seq_alloc.step(clock[0], p["v"], p["u_min"], p["u_max"])[0].effort
 
         results[f"B: ControlAllocator.step, {label}"] = _time_calls(seq_step, seq, seq_refs, b)
-
-    print_fn(f"{'solver':50s} {'median us':>9s} {'p99 us':>8s} {'max|du| N':>10s} "
-             f"{'max|B du|':>10s}")
-    for name, (med, p99, err, err_v) in results.items():
-        print_fn(f"{name:50s} {med:9.1f} {p99:8.1f} {err:10.1e} {err_v:10.1e}")
-    return results
 
 
 if __name__ == "__main__":

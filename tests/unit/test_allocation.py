@@ -392,7 +392,8 @@ def test_non_finite_demand_uses_fallback_within_bounds(octo, bounds):
 
 
 def test_single_level_allocator_for_other_plants():
-    """Elevator + stabiliser on one pitch-moment axis (REFERENCE §001-style), plain bounded LSQ."""
+    """Elevator + stabiliser on one pitch-moment axis (as in Dhadekar & Talole, "Robust Fault Tolerant Longitudinal Aircraft
+    Control", IFAC-PapersOnLine 51-1, 2018), plain bounded LSQ."""
     b = np.array([[-2.0, -1.0]])
     lo, hi = np.array([-0.4, -0.2]), np.array([0.4, 0.2])
     alloc = ControlAllocator(b, actuator_weights=np.array([1.0, 1.0]), axes=("pitch_moment",))

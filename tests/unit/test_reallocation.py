@@ -4,19 +4,20 @@ the QP allocator; the controllers' yaw-free mode; the commander's reaction."""
 
 from __future__ import annotations
 
-import itertools
 
 import numpy as np
 import pytest
 
-from ftcstack.allocation import ControlAllocator, MultirotorMotorOutput, multirotor_effectiveness
+from ftcstack.allocation import (ControlAllocator, Reconfiguration,
+                                 multirotor_effectiveness)
 from ftcstack.allocation.attainable import (AttainableSetAnalyzer, AttainableSetMonitor,
                                             AttainableSettings, pair_table)
 from ftcstack.commander import Commander
 from ftcstack.config import load_airframe
 from ftcstack.control import RateController
 from ftcstack.params import ParamStore
-from ftcstack.topics import LandedState, NavState, RateSetpoint, StateEstimate
+from ftcstack.topics import (ActuatorSetpoint, FaultReport, LandedState, NavState, RateSetpoint,
+                             StateEstimate)
 
 G = 9.80665
 
@@ -248,3 +249,43 @@ def test_commander_on_ground_warns_but_does_not_land(analyzers) -> None:
     c.on_fault_state(1, None, analyzers["quad_x4"].analyse(_lost(4, 1)))
     assert c.nav_state == NavState.AUTO_LOITER and not c.degraded_landing
     assert c.events == ["motor 1 lost: yaw control given up, relaxed hover"]
+
+
+# --------------------------------------------------------------------------- reconfiguration
+
+
+def _report(e: np.ndarray, cutback: float = 0.5) -> FaultReport:
+    """A FaultReport with the accepted effectiveness ``e`` and K_eff ``cutback``."""
+    z = np.zeros(len(e))
+    return FaultReport(0, False, False, False, (), (), 0.0, z, e, z, e, z.astype(bool), 2.0, 2.0,
+                       cutback, float("nan"))
+
+
+def test_reconfiguration_command_for_a_lost_quad_motor(analyzers) -> None:
+    af = load_airframe("quad_x4")
+    params = ParamStore()
+    rc = Reconfiguration.from_airframe(af, params)
+    healthy = analyzers["quad_x4"].analyse(np.ones(4))
+    same, dm = rc.accept(_report(np.ones(4)), None, True)
+    cmd = rc.step(0, _report(np.ones(4)), healthy, dm, None)
+    assert not same and dm is None and not cmd.yaw_free and cmd.torque_bias_nm == (0.0, 0.0)
+    assert cmd.cutback_gain == 0.5 and cmd.xy_gain == 1.0 and cmd.integrator_shift_nm is None
+    t_nom, tilt_nom = cmd.thrust_max_n, cmd.tilt_max_rad
+    # motor 1 lost in flight: the torque the mixer now makes up comes back from the integrators
+    e = _lost(4, 1)
+    u = np.full(4, af.mass_kg * G / 4)
+    changed, dm = rc.accept(_report(e), ActuatorSetpoint(0, u), True)
+    b = multirotor_effectiveness(af)
+    assert changed and np.allclose(dm, b[:3] @ ((np.ones(4) - e) * u))
+    relaxed = analyzers["quad_x4"].analyse(e)
+    cmd = rc.step(1, _report(e), relaxed, dm, None)
+    assert cmd.yaw_free and cmd.xy_gain == params["MC_RH_KXY"] and cmd.cutback_gain == 1.0
+    np.testing.assert_allclose(cmd.integrator_shift_nm, dm * params["CA_SHIFT_K"])
+    assert cmd.shift_bounded                                      # CA_SHIFT_BND 1, not full
+    bias = -b[:2, 0] * af.mass_kg * G / 4 * params["MC_RH_BIAS"]  # the other way from rotor 1
+    np.testing.assert_allclose(cmd.torque_bias_nm, bias)
+    assert cmd.thrust_max_n < t_nom and cmd.tilt_max_rad <= np.radians(params["MC_RH_TILT"]) < tilt_nom
+    # a parameter change reaches the next command through configure
+    params.set("MC_RH_TILT", 10.0)
+    rc.configure(params)
+    assert rc.step(2, _report(e), relaxed, None, None).tilt_max_rad == pytest.approx(np.radians(10.0))
