@@ -109,7 +109,7 @@ class MultirotorAutopilot:
         self._build_stages(airframe)
         self._init_topics()
         #: the one parameter path: a change of a name calls configure of the stages reading it
-        self.router = ParamRouter(self.params)
+        self.param_router = ParamRouter(self.params)
         self._register_param_stages()
 
     def _register_param_stages(self) -> None:
@@ -120,7 +120,7 @@ class MultirotorAutopilot:
         ParamStages."""
         for role, stage in self.stage_roles().items():
             if isinstance(stage, ParamStage):
-                self.router.register(role, stage)
+                self.param_router.register(role, stage)
 
     def _build_tasks(self) -> list[Task]:
         runners = {
@@ -219,11 +219,11 @@ class MultirotorAutopilot:
 
     def param_stages(self) -> dict[str, ParamStage]:
         """role -> ParamStage registered with this stack's router."""
-        return self.router.stages()
+        return self.param_router.stages()
 
     def close(self) -> None:
         """Remove this stack's parameter listener (before a rebuild on the same store)."""
-        self.router.close()
+        self.param_router.close()
 
     # ------------------------------------------------------------------ the tick
     def step(self, now_us: int, frame: SensorFrame) -> ActuatorCommand:
