@@ -93,8 +93,7 @@ class MultirotorAutopilot:
     #: roles of the stages that read parameters but are not ParamStages in this tree yet (they
     #: read the store themselves); each is registered with the router by its role once it is
     PARAM_ROLES_PENDING: tuple[str, ...] = (
-        "fdd.actuators", "fdd.sensors", "fdd.saturation", "battery", "reliability",
-        "commander", "fleet")
+        "battery", "reliability", "commander", "fleet")
 
     def __init__(self, airframe: AirframeConfig, params: ParamStore | None = None,
                  keep_samples: bool = False) -> None:
@@ -121,6 +120,8 @@ class MultirotorAutopilot:
         for role, stage in self.stage_roles().items():
             if isinstance(stage, ParamStage):
                 self.param_router.register(role, stage)
+        for role, stage in self.fdd.param_stages().items():
+            self.param_router.register(role, stage)
 
     def _build_tasks(self) -> list[Task]:
         runners = {
@@ -158,7 +159,7 @@ class MultirotorAutopilot:
         self.output = build_stage("output", airframe, p)
         self.ground_contact = GroundContactRamp(self.hover_thrust_n, self._task_rate_hz("position"))
         self.commander = Commander(p, self.hover_thrust_n)
-        self.fdd = FaultDetection.from_airframe(airframe, self.params, self.allocator)
+        self.fdd = FaultDetection.from_airframe(airframe, self.params)
         #: battery health monitor (the battery PHM of Theilliol, Zhang, Chamseddine et al.,
         #: "Fault-Tolerant Control Methods Design: Applications to UAVs Testbed"): EKF on each
         #: new power-module reading, its BatteryHealth to the commander's failsafes
@@ -265,13 +266,13 @@ class MultirotorAutopilot:
         estimator applies the report's requests; the reconfiguration follows the report."""
         assert self.frame is not None
         in_air = self._flying and not self.commander.ground_contact
-        report = self.fdd.step(now_us, self.frame, self.estimate, self.estimator,
+        report = self.fdd.step(now_us, self.frame, self.estimate, self.estimator.health(),
                                self.actuator_sp, self.command, self.virtual_cmd,
-                               self.allocator_status, in_air)
+                               self.allocator_status, self.tracking, in_air)
         self.estimator.apply_requests(report.estimator_requests)
         self.fault_report = report
-        self.commander.set_position_lost(now_us, self.fdd.sensors.gps_lost)
-        self._reconfigure(now_us, report, self.fdd.saturation.direction_weights)
+        self.commander.set_position_lost(now_us, report.gps_lost)
+        self._reconfigure(now_us, report, report.direction_weights)
         self.commander.dftc_check(now_us, report.min_time_s)
 
     def _reconfigure(self, now_us: int, report: FaultReport,
@@ -368,11 +369,9 @@ class MultirotorAutopilot:
         if self.attitude_sp is None or self.estimate is None:
             self.rate_sp = None
             self.tracking = None
-            self.fdd.saturation.set_tracking(None, None)
             return
         self.rate_sp = self.attitude.step(now_us, self.estimate, self.attitude_sp, self.reconfig)
         self.tracking = self.attitude.tracking(now_us, self.estimate)
-        self.fdd.saturation.set_tracking(self.tracking.error_frd_rad, self.tracking.rate_frd_rad_s)
 
     def _run_rate(self, now_us: int) -> None:
         if self.rate_sp is None or self.estimate is None:
