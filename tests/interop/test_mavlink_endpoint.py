@@ -23,9 +23,10 @@ from pymavlink.dialects.v20 import common as C
 from ftcstack.config import load_airframe
 from ftcstack.mavlink import dialect as dialect_pkg
 from ftcstack.mavlink.dialect import ftcstack_v20 as D
-from ftcstack.mavlink.endpoint import DEFAULT_STREAMS_HZ
+from ftcstack.mavlink.endpoint import DEFAULT_STREAMS_HZ, MavlinkEndpoint
 from ftcstack.mavlink.links import MemoryLink
 from ftcstack.harness.sitl import SitlVehicle
+from ftcstack.params import PARAMS, ParamRouter, ParamStore
 from ftcstack.topics import LandedState, NavState, px4_custom_mode
 
 NAN = float("nan")
@@ -713,6 +714,74 @@ HEALTH_BITS = {
 }
 
 
+def _flagged_store(*names: str) -> ParamStore:
+    """A ParamStore whose table flags ``names`` reboot_required (the shipped table unchanged)."""
+    table = tuple(dataclasses.replace(p, reboot_required=p.name in names) for p in PARAMS)
+    return ParamStore(table)
+
+
+def test_param_set_of_a_reboot_required_param_is_stored_echoed_and_warned() -> None:
+    """PX4 semantics: the value is stored and echoed at once, a STATUSTEXT WARNING says it acts
+    after a reboot; a parameter without the flag gets no such text."""
+    sim = SitlVehicle(load_airframe("quad_x4"), params=_flagged_store("SYS_AUTOSTART"))
+    link = MemoryLink()
+    sim.attach_mavlink([link], sysid=1)
+    gcs = D.MAVLink(None, srcSystem=GCS_SYS, srcComponent=GCS_COMP)
+    parser = D.MAVLink(None)
+
+    def set_and_reply(name: bytes, value: float, ptype: int) -> list:
+        link.inject(gcs.param_set_encode(1, 1, name, value, ptype).pack(gcs))
+        sim.tick()
+        return [m for b in link.take() for m in parser.parse_buffer(b) or []]
+
+    sim.tick()
+    link.take()
+    replies = set_and_reply(b"SYS_AUTOSTART", _int_as_float(4001), C.MAV_PARAM_TYPE_INT32)
+    echo = [m for m in replies if m.get_type() == "PARAM_VALUE"]
+    assert [(_pname(m), _float_as_int(m.param_value)) for m in echo] == [("SYS_AUTOSTART", 4001)]
+    assert sim.params["SYS_AUTOSTART"] == 4001
+    texts = [(m.severity, m.text) for m in replies if m.get_type() == "STATUSTEXT"]
+    assert texts == [(C.MAV_SEVERITY_WARNING, "SYS_AUTOSTART: reboot required to take effect")]
+    replies = set_and_reply(b"MPC_XY_CRUISE", 6.0, C.MAV_PARAM_TYPE_REAL32)
+    assert not [m for m in replies if m.get_type() == "STATUSTEXT"]
+    # refused (out of range): no reboot text, the old value echoed
+    replies = set_and_reply(b"SYS_AUTOSTART", _int_as_float(-5), C.MAV_PARAM_TYPE_INT32)
+    assert [_float_as_int(m.param_value) for m in replies if m.get_type() == "PARAM_VALUE"] == [4001]
+    assert not any("reboot required" in m.text for m in replies if m.get_type() == "STATUSTEXT")
+
+
+def test_endpoint_reads_its_params_through_param_stages() -> None:
+    """SYS_FAILURE_EN, COM_DL_LOSS_T and MIS_TAKEOFF_ALT reach the link only through the
+    endpoint's ParamStage (it composes its services'): registered in a given router,
+    re-derived on a change, the same derived state as a freshly built endpoint; the endpoint
+    leaves a router it was given open; a plant's endpoint reads SYS_FAILURE_EN only."""
+    sim = SitlVehicle(load_airframe("quad_x4"))
+    router = ParamRouter(sim.params)
+    ep = MavlinkEndpoint(sim, [MemoryLink()], router=router)
+    assert ep.param_stages() == {"mavlink": ep} and set(router.stages()) == {"mavlink"}
+    assert set(ep.PARAMS) == {"SYS_FAILURE_EN", "COM_DL_LOSS_T", "MIS_TAKEOFF_ALT"}
+    for name in ep.PARAMS:
+        assert router.readers(name) == ["mavlink"], name
+    before = ep.derived_state()
+    assert before["endpoint"] == {"failure_injection_enabled": False}
+    for name, value in (("SYS_FAILURE_EN", 1), ("COM_DL_LOSS_T", 4.0), ("MIS_TAKEOFF_ALT", 7.0)):
+        assert sim.params.set(name, value) is None
+    fresh = MavlinkEndpoint(sim, [MemoryLink()])          # its own router
+    assert ep.derived_state() == fresh.derived_state() != before
+    assert ep.settings.failure_injection_enabled is True
+    assert ep.derived_state()["datalink"] == {"loss_timeout_s": 4.0}
+    assert ep.derived_state()["missions"] == {"takeoff_alt_m": 7.0}
+    listeners = sim.params.listener_count
+    fresh.close()
+    assert sim.params.listener_count == listeners - 1
+    ep.close()
+    assert sim.params.listener_count == listeners - 1     # the given router stays
+    router.close()
+    from ftcstack.harness.plant_sitl import PLANT_VEHICLES, PlantSitlVehicle
+    plant = PlantSitlVehicle(PLANT_VEHICLES[sorted(PLANT_VEHICLES)[0]])
+    assert plant.attach_mavlink([MemoryLink()]).PARAMS == ("SYS_FAILURE_EN",)
+
+
 def _health(g: Gcs) -> tuple[int, int, int]:
     res, s = g.request(C.MAVLINK_MSG_ID_SYS_STATUS)
     assert res == C.MAV_RESULT_ACCEPTED
@@ -854,3 +923,24 @@ def test_tlog_is_readable_by_pymavlink_and_mavlogdump(tmp_path: Path) -> None:
     assert out.returncode == 0, out.stderr[-500:]
     lines = [ln for ln in out.stdout.splitlines() if ln.strip()]
     assert len(lines) == expected
+
+
+def _protocol_members(proto: type) -> set[str]:
+    names: set[str] = set()
+    for klass in proto.__mro__:
+        if klass.__module__ == "ftcstack.mavlink.vehicle_view":
+            names |= {n for n in vars(klass) if not n.startswith("_")}
+            names |= set(getattr(klass, "__annotations__", {}))
+    return names
+
+
+def test_view_adapters_implement_their_protocols() -> None:
+    """Every topic and request of MultirotorView / PlantView exists on its adapter (the
+    endpoint reaches a vehicle only through them)."""
+    from ftcstack.mavlink.adapters import PlantRigAdapter, SitlMultirotorAdapter
+    from ftcstack.mavlink.vehicle_view import MultirotorView, PlantView
+    for proto, adapter in ((MultirotorView, SitlMultirotorAdapter), (PlantView, PlantRigAdapter)):
+        members = _protocol_members(proto)
+        assert {"mav_type", "params", "drain_events", "home_global"} <= members
+        missing = sorted(m for m in members if not hasattr(adapter, m))
+        assert not missing, (adapter.__name__, missing)
