@@ -118,6 +118,8 @@ def _convert(value: Any, tp: Any, meta: dict, file: str, path: str) -> Any:
         return _convert(value, args[0], meta, file, path)
     if tp is ReliabilityBlock:
         return ReliabilityBlock.from_yaml(value, file, path)
+    if tp is StageOverrides:
+        return StageOverrides.from_yaml(value, file, path)
     if origin is Literal:
         if value not in get_args(tp):
             raise ConfigError(file, path, f"expected {_type_name(tp)}, got {value!r}")
@@ -206,7 +208,7 @@ class RotorConfig:
                                              doc="rotor hub position in body FRD")
     spin: Literal["cw", "ccw"] = spec(doc="spin direction seen from above")
     lambda0_per_s: float = spec(lo=0.0, hi=1.0, unit="1/s",
-                                doc="nominal failure rate lambda_i0 (reliability-aware allocation)")
+                                doc="nominal failure rate lambda_i0 (Theilliol et al.)")
     beta: float = spec(lo=0.0, hi=100.0, doc="load factor beta_i of lambda_i = lambda_i0 (1 + g)")
     thrust_efficiency: float = spec(1.0, lo=0.1, hi=1.0,
                                     doc="thrust factor (a coaxial lower rotor works in the upper "
@@ -235,9 +237,8 @@ class MotorConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class BatteryConfig:
-    """Li-Po pack, equivalent circuit of the battery PHM section of Theilliol, Zhang,
-    Chamseddine et al., "Fault-Tolerant Control Methods Design: Applications to UAVs Testbed"
-    (after Chen & Rincon-Mora 2006), per cell::
+    """Li-Po pack, equivalent circuit of Theilliol, Zhang, Chamseddine et al., "Fault-Tolerant
+    Control Methods Design: Applications to UAVs Testbed" (Chen & Rincon-Mora 2006), per cell::
 
         SoC' = -I / (3600 C_T),  C_T = C_0 SoH;   V_d' = -V_d / (R_d C_d) + I / C_d
         V_OCV,cell = sum_i ocv_coeffs[i] SoC^i + ocv_ln_coeff SoC ln SoC
@@ -387,8 +388,8 @@ class PerturbationConfig:
 
 @dataclass(frozen=True)
 class ReliabilityBlock:
-    """A reliability block diagram (the reliability section of
-    "Fault-Tolerant Control Methods Design: Applications to UAVs Testbed"), the airframe's ``reliability`` entry.
+    """A reliability block diagram (Theilliol et al., the reliability-aware allocation), the
+    airframe's ``reliability`` entry.
 
     Grammar (YAML)::
 
@@ -454,6 +455,35 @@ class ReliabilityBlock:
         return f"{{{self.kind}: [{', '.join(str(b) for b in self.blocks)}]}}"
 
 
+@dataclass(frozen=True)
+class StageOverrides:
+    """``stages:`` of an airframe: a replacement class per stage role of the stack, e.g.
+    ``{allocation: "mypkg.mixers:MyAllocator"}`` (``module:Class``, imported with importlib)
+    or the name of an entry point of the group ``ftcstack.stages`` (an installed package's).
+    The roles and the interface each must offer are :data:`ftcstack.stages.ROLES`; they are
+    resolved (and a failure reported as a ConfigError naming ``file`` and ``stages.<role>``)
+    when the stack is built."""
+
+    classes: tuple[tuple[str, str], ...] = ()
+    file: str = field(default="<config>", compare=False)
+
+    @classmethod
+    def from_yaml(cls, value: Any, file: str, path: str) -> "StageOverrides":
+        if not isinstance(value, dict):
+            raise ConfigError(file, path, f"expected a mapping role -> 'module:Class', got {value!r}")
+        out = []
+        for role, target in value.items():
+            if not isinstance(role, str) or not isinstance(target, str) or not target.strip():
+                raise ConfigError(file, f"{path}.{role}",
+                                  f"expected 'module:Class' or an entry point name, got {target!r}")
+            out.append((role, target.strip()))
+        return cls(tuple(out), str(file))
+
+    def get(self, role: str) -> str | None:
+        """The replacement named for ``role`` (None = the stack's own class)."""
+        return dict(self.classes).get(role)
+
+
 @dataclass(frozen=True, kw_only=True)
 class AirframeConfig:
     """A multirotor airframe (configs/vehicles/NAME.yaml). See README 'Config format'."""
@@ -475,6 +505,8 @@ class AirframeConfig:
     perturbation: PerturbationConfig = spec(default_factory=PerturbationConfig)
     reliability: ReliabilityBlock | None = spec(
         None, doc="reliability block diagram of the rotors (ReliabilityBlock); none = all in series")
+    stages: StageOverrides | None = spec(
+        None, doc="replacement stage classes by role (StageOverrides); none = the stack's own")
 
     def _validate(self) -> tuple[str, str] | None:
         if len(self.rotors) < 3:

@@ -280,12 +280,13 @@ class FaultReport:
       ~1 when healthy); ``actuator_stats`` the same per single-actuator hypothesis filter.
     * ``effectiveness``: online estimate in [0, 1] (1 = healthy, 0 = dead) with 1-sigma
       ``effectiveness_std``; ``effectiveness_accepted`` what the mixer uses: an estimate enters
-      only once it has settled (the reconfiguration condition of Nabil, Sobaih & Abou Zalam 2013,
-      "Active Fault Tolerant Control of Unmanned Underwater Vehicles"), 1 elsewhere.
+      only once it has settled (the reconfiguration condition of Nabil, Sobaih & Abou Zalam,
+      "Active Fault Tolerant Control of Unmanned Underwater Vehicles", 2013), 1 elsewhere.
     * ``esc_fault``: direct ESC-telemetry evidence per actuator (commanded vs measured speed or
       current), all False when ESC telemetry is off.
     * ``saturation_depth`` a(t) = |commanded| / |attainable along the same direction| and its
-      moving-window effective depth ``saturation_depth_eff`` a_eff (Zhu et al. 2002, "Direct Fault Tolerant RLV Attitude Control");
+      moving-window effective depth ``saturation_depth_eff`` a_eff (Zhu et al., "Direct Fault
+      Tolerant RLV Attitude Control - A Singular Perturbation Approach", AIAA GNC 2002);
       ``cutback_gain`` K_eff = 1 / a_eff when a_eff > 1 else 1; ``min_time_s`` the
       minimum-time indicator T_min (NaN = not computed).
     """
@@ -363,8 +364,8 @@ class FleetGuidance:
 @dataclass(frozen=True, slots=True)
 class BatteryHealth:
     """The battery health monitor's output (:mod:`ftcstack.health.battery`), from the measured
-    pack voltage and current only (the battery PHM section of Theilliol, Zhang,
-    Chamseddine et al., "Fault-Tolerant Control Methods Design: Applications to UAVs Testbed"). Times in s, NaN = not known
+    pack voltage and current only (the battery PHM of Theilliol, Zhang, Chamseddine et al.,
+    "Fault-Tolerant Control Methods Design: Applications to UAVs Testbed"). Times in s, NaN = not known
     yet; ``current_a`` > 0 while discharging. Published at the monitor's rate."""
 
     timestamp_us: int
@@ -393,8 +394,9 @@ class BatteryHealth:
 
 @dataclass(frozen=True, slots=True)
 class ReliabilityReport:
-    """Actuator and system reliability (``ftcstack.health.reliability``; the reliability
-    section of "Fault-Tolerant Control Methods Design: Applications to UAVs Testbed").
+    """Actuator and system reliability (the reliability-aware allocation of Theilliol et al.,
+    "Fault-Tolerant Control Methods Design: Applications to UAVs Testbed";
+    ``ftcstack.health.reliability``).
 
     lambda_i(t) = lambda0_i (1 + beta_i mean(u_i^2)) (1/s, u normalised to the actuator's
     maximum), R_i(t) = exp(-integral lambda_i), ``system_reliability`` R_g from the airframe's
@@ -418,8 +420,8 @@ class AttainableSet:
     hover thrust T = m_nom g unless said otherwise.
 
     ``mode``: "full" (hover with zero moments, margin on all three axes), "yaw_free" (roll/pitch
-    controllable, yaw given up), "relaxed_hover" (only the spinning relaxed hover of the quadrotor
-    with a rotor lost), "none" (not compensable: cannot hold the vehicle)."""
+    controllable, yaw given up), "relaxed_hover" (only the spinning relaxed hover of Theilliol
+    et al.), "none" (not compensable: cannot hold the vehicle)."""
 
     timestamp_us: int
     effectiveness: np.ndarray            # (n_a,) the effectiveness analysed
@@ -439,6 +441,45 @@ class AttainableSet:
     box_frac_yaw_free: float             # the same for the roll/pitch box, yaw free
     rp_residual_nm: float                # min max(|Mx|, |My|) at hover, yaw free
     max_tilt_rad: float                  # acos(W / T_max): tilt the thrust left can carry
+
+
+@dataclass(frozen=True, slots=True)
+class ReconfigurationCommand:
+    """What the reconfiguration stage (``ftcstack.allocation.reconfiguration``) hands the
+    controllers and the mixer each tick, from the FaultReport and the AttainableSet: the one
+    way the fault reaction reaches them (no stage sets another's attributes).
+
+    * ``effectiveness``: the effectiveness in use (n_a,), what the mixer, the attainable set and
+      the reliability monitor take (the FDD's accepted estimate).
+    * ``yaw_free``: yaw given up (attitude: tilt only; rate: no yaw torque, yaw integrator off);
+      ``spin_comp``: the rate loop compensates the spin when yaw is given up.
+    * ``torque_bias_nm``: relaxed-hover roll/pitch torque bias at full spin (N m, FRD xy).
+    * ``thrust_max_n``, ``tilt_max_rad``: the position controller's collective-thrust ceiling
+      and tilt limit.
+    * ``xy_gain``: scale of the horizontal guidance gains (relaxed hover), ``cutback_gain``:
+      DFTC K_eff applied to the attitude P and the horizontal guidance gains.
+    * ``integrator_shift_nm``: bumpless re-allocation, the torque (N m, FRD) the rate
+      integrators give back this tick (None = no change of effectiveness this tick);
+      ``shift_bounded``: at most what they gathered since their pre-fault trim.
+    * ``direction_policy``, ``direction_axes``, ``direction_weights``: the mixer's DFTC
+      direction policy for an unattainable torque (0 per-axis least squares, 1 keep the
+      direction, 2 minimum time with the per-axis weights), on the torque rows ``direction_axes``.
+    """
+
+    timestamp_us: int
+    effectiveness: np.ndarray
+    yaw_free: bool
+    spin_comp: bool
+    torque_bias_nm: tuple[float, float]
+    thrust_max_n: float
+    tilt_max_rad: float
+    xy_gain: float
+    cutback_gain: float
+    integrator_shift_nm: np.ndarray | None
+    shift_bounded: bool
+    direction_policy: int
+    direction_axes: tuple[int, ...]
+    direction_weights: np.ndarray | None
 
 
 class LandedState(IntEnum):
@@ -539,8 +580,8 @@ __all__ = [name for name in dir() if not name.startswith("_") and name not in {"
 # ---------------------------------------------------------------------- the papers' own plants
 @dataclass(frozen=True, slots=True)
 class PlantSample:
-    """What the stack of one of the papers' plants (longitudinal aircraft, RLV attitude,
-    UUV steering, TRMS) sees in one sample: the measured outputs ``y`` and the measured actuator
+    """What the stack of one of the papers' plants (longitudinal aircraft, RLV attitude, UUV
+    steering, TRMS) sees in one sample: the measured outputs ``y`` and the measured actuator
     outputs ``u_measured`` (NaN where the plant has no such measurement), in the order and SI
     units its plant module documents. Never the plant's state itself."""
 

@@ -1,6 +1,7 @@
 """Constrained control allocation with strict (lexicographic) priorities, solved by DAQP.
 
-Problem (REFERENCE §003, two-stage method, generalised to priority levels). With the virtual
+Problem (the two-stage method of Theilliol, Zhang, Chamseddine et al., "Fault-Tolerant Control
+Methods Design: Applications to UAVs Testbed", generalised to priority levels). With the virtual
 axes split into priority levels L_1 > L_2 > ... > L_K (for a multirotor
 ``[roll, pitch] > [thrust] > [yaw]``, see :data:`MULTIROTOR_PRIORITIES`):
 
@@ -43,16 +44,16 @@ plus a large roll demand: thrust is raised), as PX4's ``ControlAllocationSequent
 with airmode (roll/pitch desaturated by shifting thrust, yaw reduced last) and ArduPilot's
 ``AP_MotorsMatrix`` (throttle moved to make room for roll/pitch) do: a multirotor that loses
 attitude control loses everything, a thrust error is a transient altitude error. Yaw comes
-last (a quadrotor with a dead motor flies "relaxed hover" spinning in yaw, REFERENCE §003). As
+last (a quadrotor with a dead motor flies "relaxed hover" spinning in yaw, Theilliol et al.). As
 with airmode, the vehicle may therefore climb a little at zero throttle when it is asked for
 large torques, so the controllers must not demand torque on the ground (disarmed/landed). Within
 the roll/pitch level the (W_v-weighted) least-squares torque is kept, which does not preserve
-the direction of an unattainable torque; the DFTC cutback (REFERENCE §000) uses
+the direction of an unattainable torque; the DFTC cutback (Zhu et al., AIAA GNC 2002) uses
 ``unallocated``/``limit_*`` to scale demands back into the attainable set. Another order (e.g.
 ``((0, 1, 3), (2,))``: thrust weighted together with roll/pitch) is a constructor argument.
 
 Fallback: if DAQP fails or returns non-finite values, the clipped weighted pseudo-inverse
-u = u_pref + W_u^-1 (B_eff W_u^-1)^+ (v - B_eff u_pref) is used (REFERENCE §003), counted in
+u = u_pref + W_u^-1 (B_eff W_u^-1)^+ (v - B_eff u_pref) is used (Theilliol et al.), counted in
 ``AllocatorStatus.fallback_count`` and logged at most once per second (simulated time).
 
 Solver choice and timings: :mod:`ftcstack.allocation.solver_choice`.
@@ -62,14 +63,15 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import daqp
 import numpy as np
 
 from ftcstack.allocation.effectiveness import MULTIROTOR_AXES, multirotor_effectiveness
+from ftcstack.allocation.torque_lp import AttainableTorque
 from ftcstack.config import AirframeConfig
-from ftcstack.topics import ActuatorSetpoint, AllocatorStatus
+from ftcstack.topics import ActuatorSetpoint, AllocatorStatus, ReconfigurationCommand
 
 log = logging.getLogger(__name__)
 
@@ -90,7 +92,7 @@ class ControlAllocator:
         ``None`` = one level holding all axes (plain weighted least squares).
     axis_weights : (n_v,) diagonal of W_v (relative weight of axes within one level).
     actuator_weights : (n_a,) default diagonal of W_u (> 0; larger = used less), e.g. the
-        reliability weights of REFERENCE §003.
+        reliability weights of Theilliol et al.'s reliability-aware allocation.
     u_pref : (n_a,) preferred effort the regulariser pulls towards (default 0: least effort).
     axes : names of the virtual axes (for logs).
     tol_u : saturation flag tolerance on the effort (effort unit).
@@ -126,6 +128,38 @@ class ControlAllocator:
         self.axes = tuple(axes) if axes is not None else tuple(f"v{i}" for i in range(n_v))
         if len(self.axes) != n_v:
             raise ValueError(f"axes has {len(self.axes)} names, B has {n_v} rows")
+        levels = self._init_rows(b, priorities, axis_weights)
+        self._init_columns(actuator_weights, u_pref)
+
+        self.tol_u = float(tol_u)
+        self.tol_v = float(tol_v)
+        self._tol_rows = (self.tol_v * self._row_scale).tolist()
+        self._log_interval_us = int(log_interval_us)
+        self._last_log_us: int | None = None
+        self._suppressed = 0
+        self.fallback_count = 0
+        self._prev_saturated = False
+        #: DFTC direction policy for an unattainable torque (Zhu et al. 2002, see
+        #: ftcstack.allocation.reconfiguration; each step's ReconfigurationCommand sets it from
+        #: CA_DIR_POLICY): 0 = the priority levels' per-axis least squares,
+        #: 1 = preserve the commanded direction, tau = sigma tau_c, 2 = minimum time,
+        #: tau = sigma (w * tau_c) with w = ``direction_weights`` (from the saturation monitor);
+        #: sigma = min(1, largest attainable at the commanded thrust, an LP). Only the torque
+        #: rows ``direction_axes`` are shaped (roll/pitch by default; yaw is then left to its
+        #: priority level); ``unallocated`` and the limit flags stay relative to the demand.
+        self.direction_policy = 0
+        self.direction_axes: tuple[int, ...] = (0, 1)
+        self.direction_weights: np.ndarray | None = None
+        self.direction_scale = math.nan      # sigma of the last shaped step (NaN = not shaped)
+        self._attainable: dict[tuple[int, ...], AttainableTorque] = {}
+        #: (u_min, u_max) of the last step: with B_eff the attainable set (ftcstack.fdd.saturation)
+        self.last_bounds: tuple[np.ndarray, np.ndarray] | None = None
+        self._init_qp(levels, {"iter_limit": int(iter_limit), "rho_soft": float(rho_soft)})
+
+    def _init_rows(self, b: np.ndarray, priorities: Sequence[Sequence[int]] | None,
+                   axis_weights: np.ndarray | None) -> list[tuple[int, ...]]:
+        """Priority levels, row order and row scale of the constraint rows A = diag(s) B[order]."""
+        n_v = self.n_v
         levels = ([tuple(range(n_v))] if priorities is None
                   else [tuple(int(i) for i in lv) for lv in priorities])
         order = [i for lv in levels for i in lv]
@@ -149,9 +183,13 @@ class ControlAllocator:
         self._a_nominal = self._row_scale[:, None] * b[self._order]
         self._b_nominal = b
         self._b_eff = b.copy()
+        return levels
+
+    def _init_columns(self, actuator_weights: np.ndarray | None, u_pref: np.ndarray | None) -> None:
+        """Effectiveness, actuator weights W_u and the preferred effort (the z = W_u u columns)."""
+        n_a = self.n_a
         self._eff = np.ones(n_a)
         self._eff_nominal = True
-
         w = np.ones(n_a) if actuator_weights is None else np.array(actuator_weights, dtype=float)
         if w.shape != (n_a,) or not _positive_finite(w):
             raise ValueError("actuator_weights must be (n_a,) positive and finite")
@@ -169,29 +207,9 @@ class ControlAllocator:
         self._f = w * self._neg_u_pref            # z-space: ||z - W_u u_pref||^2
         self._h = np.eye(n_a)
 
-        self.tol_u = float(tol_u)
-        self.tol_v = float(tol_v)
-        self._tol_rows = (self.tol_v * self._row_scale).tolist()
-        self._log_interval_us = int(log_interval_us)
-        self._last_log_us: int | None = None
-        self._suppressed = 0
-        self.fallback_count = 0
-        self._prev_saturated = False
-        #: DFTC direction policy for an unattainable torque (REFERENCE §000; CA_DIR_POLICY, set
-        #: by the autopilot): 0 = the priority levels' per-axis least squares (default),
-        #: 1 = preserve the commanded direction, tau = sigma tau_c, 2 = minimum time,
-        #: tau = sigma (w * tau_c) with w = ``direction_weights`` (from the saturation monitor);
-        #: sigma = min(1, largest attainable at the commanded thrust, an LP). Only the torque
-        #: rows ``direction_axes`` are shaped (roll/pitch by default; yaw is then left to its
-        #: priority level); ``unallocated`` and the limit flags stay relative to the demand.
-        self.direction_policy = 0
-        self.direction_axes: tuple[int, ...] = (0, 1)
-        self.direction_weights: np.ndarray | None = None
-        self.direction_scale = math.nan      # sigma of the last shaped step (NaN = not shaped)
-        self._attainable: dict[tuple[int, ...], object] = {}
-        #: (u_min, u_max) of the last step: with B_eff the attainable set (ftcstack.fdd.saturation)
-        self.last_bounds: tuple[np.ndarray, np.ndarray] | None = None
-
+    def _init_qp(self, levels: list[tuple[int, ...]], settings: dict[str, float]) -> None:
+        """The two reused DAQP workspaces: the exact QP E and the hierarchical QP."""
+        n_a, n_v = self.n_a, self.n_v
         # constraint vectors: first n_a entries are the simple bounds (on z), then the n_v rows
         m = n_a + n_v
         self._bu = np.zeros(m)   # shared by both DAQP models (they keep a pointer to it)
@@ -204,7 +222,6 @@ class ControlAllocator:
         breaks = [n_a]
         for lv in levels:
             breaks.append(breaks[-1] + len(lv))
-        settings = {"iter_limit": int(iter_limit), "rho_soft": float(rho_soft)}
 
         # placeholder feasible data for the set-up (bounds [0, 1], v = A * 0.5)
         self._bu_z[:] = 1.0
@@ -231,6 +248,7 @@ class ControlAllocator:
     def from_airframe(
         cls,
         airframe: AirframeConfig,
+        params: Mapping[str, float] | None = None,
         *,
         priorities: Sequence[Sequence[int]] | None = MULTIROTOR_PRIORITIES,
         actuator_weights: np.ndarray | None = None,
@@ -238,7 +256,9 @@ class ControlAllocator:
     ) -> ControlAllocator:
         """Allocator for a multirotor airframe: effort = rotor thrust (N), v = [Mx, My, Mz, T].
 
-        Other keyword arguments go to the constructor."""
+        ``params`` is accepted for the stage interface (``from_airframe(airframe, params)``) and
+        not read: the allocator reads no parameter (its direction policy comes with each step's
+        ReconfigurationCommand). Other keyword arguments go to the constructor."""
         return cls(multirotor_effectiveness(airframe), priorities=priorities,
                    actuator_weights=actuator_weights, axes=MULTIROTOR_AXES, **kwargs)
 
@@ -287,7 +307,7 @@ class ControlAllocator:
             return
         np.divide(1.0, w, out=self._w_inv)
         np.multiply(self._a_nominal, e * self._w_inv, out=self._a)
-        np.multiply(self._b_nominal, e, out=self._b_eff)
+        self._b_eff = self._b_nominal * e      # a new array: published statuses keep theirs
         if self._has_pref:
             np.multiply(w, self._neg_u_pref, out=self._f)
             self._qp_e.update(A=self._a, f=self._f)
@@ -304,13 +324,20 @@ class ControlAllocator:
         u_max: np.ndarray,
         effectiveness: np.ndarray | None = None,
         weights: np.ndarray | None = None,
+        command: ReconfigurationCommand | None = None,
     ) -> tuple[ActuatorSetpoint, AllocatorStatus]:
         """Allocate ``v_demand`` (n_v,) within [u_min, u_max] (n_a,) each.
 
         ``effectiveness`` (n_a,) in [0, 1] scales B's columns (None = all 1); ``weights`` (n_a,)
-        is W_u's diagonal (None = the constructor's). Returns the effort (rotor thrust in N for
-        a multirotor) and the status. The arrays passed in are not kept.
+        is W_u's diagonal (None = the constructor's); ``command`` (the reconfiguration stage's)
+        sets the DFTC direction policy, axes and weights. Returns the effort (rotor thrust in N
+        for a multirotor) and the status; the status carries B_eff and the bounds of this step
+        (the bounds are the arrays passed in, kept until the next step).
         """
+        if command is not None:
+            self.direction_policy = command.direction_policy
+            self.direction_axes = command.direction_axes
+            self.direction_weights = command.direction_weights
         if (effectiveness is not None or weights is not None or not self._eff_nominal
                 or not self._w_is_default):
             self._set_columns(effectiveness, weights)
@@ -325,10 +352,35 @@ class ControlAllocator:
             np.multiply(u_min, self._w, out=self._bl_z)
         self._bu_v[:] = target
         self._bl_v[:] = target
-        iterations = 0
-        z = None
         self.last_bounds = (u_min, u_max)
         self.direction_scale = math.nan
+        z, iterations = self._solve(v, target, u_min, u_max)
+        ok = z is not None
+        if ok:
+            u = z if self._w_unit else np.multiply(z, self._w_inv, out=z)
+            np.maximum(u, u_min, out=u)
+            np.minimum(u, u_max, out=u)
+            achieved = self._b_eff @ u
+            unallocated = v - achieved
+            if not math.isfinite(sum(unallocated.tolist())):
+                ok = False
+        if not ok:
+            u = self._fallback(now_us, v, u_min, u_max)
+            achieved = self._b_eff @ u
+            unallocated = v - achieved
+        tol_u, tol_v = self.tol_u, self.tol_v
+        status = AllocatorStatus(
+            now_us, achieved, unallocated, u >= u_max - tol_u, u <= u_min + tol_u,
+            unallocated > tol_v, unallocated < -tol_v, ok, self.fallback_count, iterations,
+            b_effective=self._b_eff, u_min=u_min, u_max=u_max)
+        return ActuatorSetpoint(now_us, u), status
+
+    def _solve(self, v: np.ndarray, target: np.ndarray, u_min: np.ndarray,
+               u_max: np.ndarray) -> tuple[np.ndarray | None, int]:
+        """Steps 1-3 of the module docstring, with the direction policy's shaping of an
+        unattainable torque (bounds and demand already in the buffers): (z or None, iterations)."""
+        iterations = 0
+        z = None
         if not self._prev_saturated or self.direction_policy:
             qp = self._qp_e
             qp.update(bupper=self._bu, blower=self._bl)
@@ -353,31 +405,12 @@ class ControlAllocator:
             z, iters, all_met = self._solve_hierarchical(target)
             iterations += iters
             self._prev_saturated = not all_met
-        ok = z is not None
-        if ok:
-            u = z if self._w_unit else np.multiply(z, self._w_inv, out=z)
-            np.maximum(u, u_min, out=u)
-            np.minimum(u, u_max, out=u)
-            achieved = self._b_eff @ u
-            unallocated = v - achieved
-            if not math.isfinite(sum(unallocated.tolist())):
-                ok = False
-        if not ok:
-            u = self._fallback(now_us, v, u_min, u_max)
-            achieved = self._b_eff @ u
-            unallocated = v - achieved
-        tol_u, tol_v = self.tol_u, self.tol_v
-        status = AllocatorStatus(
-            now_us, achieved, unallocated, u >= u_max - tol_u, u <= u_min + tol_u,
-            unallocated > tol_v, unallocated < -tol_v, ok, self.fallback_count, iterations,
-            b_effective=self._b_eff.copy(), u_min=u_min, u_max=u_max)
-        return ActuatorSetpoint(now_us, u), status
+        return z, iterations
 
     def _shape_direction(self, v: np.ndarray, u_min: np.ndarray,
                          u_max: np.ndarray) -> np.ndarray | None:
         """The demand with its torque rows scaled back into the attainable set along the
         policy's direction (see ``direction_policy``), or None when the torque is attainable."""
-        from ftcstack.fdd.saturation import AttainableTorque   # the LP (no import cycle)
         axes = self.direction_axes
         lp = self._attainable.get(axes)
         if lp is None:
@@ -432,7 +465,7 @@ class ControlAllocator:
 
     def _fallback(self, now_us: int, v: np.ndarray, u_min: np.ndarray,
                   u_max: np.ndarray) -> np.ndarray:
-        """Clipped weighted pseudo-inverse u = u_p + W^-1 (B W^-1)^+ (v - B u_p) (REFERENCE §003).
+        """Clipped weighted pseudo-inverse u = u_p + W^-1 (B W^-1)^+ (v - B u_p) (Theilliol et al.).
 
         Non-finite demands count as 0; a non-finite result entry becomes its lower bound."""
         self.fallback_count += 1

@@ -1,21 +1,23 @@
-"""Re-allocation and the post-fault attainable set (issue 4 item 3): the LPs of
+"""Re-allocation and the post-fault attainable set: the LPs of
 ftcstack.allocation.attainable on the three airframes, cross-checked against closed forms and
 the QP allocator; the controllers' yaw-free mode; the commander's reaction."""
 
 from __future__ import annotations
 
-import itertools
 
 import numpy as np
 import pytest
 
-from ftcstack.allocation import ControlAllocator, MultirotorMotorOutput, multirotor_effectiveness
-from ftcstack.allocation.attainable import AttainableSetAnalyzer, AttainableSetMonitor, pair_table
+from ftcstack.allocation import (ControlAllocator, Reconfiguration,
+                                 multirotor_effectiveness)
+from ftcstack.allocation.attainable import (AttainableSetAnalyzer, AttainableSetMonitor,
+                                            AttainableSettings, pair_table)
 from ftcstack.commander import Commander
 from ftcstack.config import load_airframe
 from ftcstack.control import RateController
 from ftcstack.params import ParamStore
-from ftcstack.topics import LandedState, NavState, RateSetpoint, StateEstimate
+from ftcstack.topics import (ActuatorSetpoint, FaultReport, LandedState, NavState, RateSetpoint,
+                             StateEstimate)
 
 G = 9.80665
 
@@ -77,7 +79,8 @@ def test_hexa_pnpnpn_one_motor_lost_gives_up_yaw_and_ppnnpn_would_not(analyzers)
     spins = dict(zip(order, (1, 1, -1, -1, 1, -1)))       # P P N N P N
     b = multirotor_effectiveness(af)
     b[2] = np.abs(b[2]) * np.array([spins[i] for i in range(6)])
-    alt = AttainableSetAnalyzer(b, an.weight_n, an.u_min, an.u_max)
+    alt = AttainableSetAnalyzer(b, an.weight_n, an.u_min, an.u_max,
+                                AttainableSettings.from_params(ParamStore()))
     modes = [alt.analyse(_lost(6, m)).mode for m in range(1, 7)]
     print("PPNNPN hexa, one rotor lost:", modes)
     assert "full" in modes
@@ -130,7 +133,7 @@ def test_octo_lp_thrust_limit_agrees_with_the_qp_allocator(analyzers) -> None:
 
 def test_monitor_recomputes_only_when_the_effectiveness_moves(analyzers) -> None:
     an = analyzers["octo_x8_coax"]
-    mon = AttainableSetMonitor(an, de_threshold=0.02)
+    mon = AttainableSetMonitor(an, ParamStore())         # CA_ATT_DE 0.02
     e = np.ones(8)
     assert mon.update(0, e, an.u_min, an.u_max).mode == "full" and not mon.changed
     e[4] = 0.99
@@ -150,7 +153,8 @@ def test_bad_input_gives_clear_errors(analyzers) -> None:
     with pytest.raises(ValueError, match="bounds"):
         an.analyse(np.ones(4), np.full(4, 2.0), np.full(4, 1.0))
     with pytest.raises(ValueError, match="weight"):
-        AttainableSetAnalyzer(an.b, float("nan"), an.u_min, an.u_max)
+        AttainableSetAnalyzer(an.b, float("nan"), an.u_min, an.u_max,
+                              AttainableSettings.from_params(ParamStore()))
     s = an.analyse(np.array([np.nan, 1.0, 1.0, 1.0]))       # NaN = dead
     assert s.dead.tolist() == [True, False, False, False]
 
@@ -245,3 +249,43 @@ def test_commander_on_ground_warns_but_does_not_land(analyzers) -> None:
     c.on_fault_state(1, None, analyzers["quad_x4"].analyse(_lost(4, 1)))
     assert c.nav_state == NavState.AUTO_LOITER and not c.degraded_landing
     assert c.events == ["motor 1 lost: yaw control given up, relaxed hover"]
+
+
+# --------------------------------------------------------------------------- reconfiguration
+
+
+def _report(e: np.ndarray, cutback: float = 0.5) -> FaultReport:
+    """A FaultReport with the accepted effectiveness ``e`` and K_eff ``cutback``."""
+    z = np.zeros(len(e))
+    return FaultReport(0, False, False, False, (), (), 0.0, z, e, z, e, z.astype(bool), 2.0, 2.0,
+                       cutback, float("nan"))
+
+
+def test_reconfiguration_command_for_a_lost_quad_motor(analyzers) -> None:
+    af = load_airframe("quad_x4")
+    params = ParamStore()
+    rc = Reconfiguration.from_airframe(af, params)
+    healthy = analyzers["quad_x4"].analyse(np.ones(4))
+    same, dm = rc.accept(_report(np.ones(4)), None, True)
+    cmd = rc.step(0, _report(np.ones(4)), healthy, dm, None)
+    assert not same and dm is None and not cmd.yaw_free and cmd.torque_bias_nm == (0.0, 0.0)
+    assert cmd.cutback_gain == 0.5 and cmd.xy_gain == 1.0 and cmd.integrator_shift_nm is None
+    t_nom, tilt_nom = cmd.thrust_max_n, cmd.tilt_max_rad
+    # motor 1 lost in flight: the torque the mixer now makes up comes back from the integrators
+    e = _lost(4, 1)
+    u = np.full(4, af.mass_kg * G / 4)
+    changed, dm = rc.accept(_report(e), ActuatorSetpoint(0, u), True)
+    b = multirotor_effectiveness(af)
+    assert changed and np.allclose(dm, b[:3] @ ((np.ones(4) - e) * u))
+    relaxed = analyzers["quad_x4"].analyse(e)
+    cmd = rc.step(1, _report(e), relaxed, dm, None)
+    assert cmd.yaw_free and cmd.xy_gain == params["MC_RH_KXY"] and cmd.cutback_gain == 1.0
+    np.testing.assert_allclose(cmd.integrator_shift_nm, dm * params["CA_SHIFT_K"])
+    assert cmd.shift_bounded                                      # CA_SHIFT_BND 1, not full
+    bias = -b[:2, 0] * af.mass_kg * G / 4 * params["MC_RH_BIAS"]  # the other way from rotor 1
+    np.testing.assert_allclose(cmd.torque_bias_nm, bias)
+    assert cmd.thrust_max_n < t_nom and cmd.tilt_max_rad <= np.radians(params["MC_RH_TILT"]) < tilt_nom
+    # a parameter change reaches the next command through configure
+    params.set("MC_RH_TILT", 10.0)
+    rc.configure(params)
+    assert rc.step(2, _report(e), relaxed, None, None).tilt_max_rad == pytest.approx(np.radians(10.0))
