@@ -15,7 +15,7 @@ Cases (all from configs/plants/rlv_attitude.yaml):
 
 "40 % of the moment authority" is measured on the TRUE plant (its perturbed B and limits):
 s*_failed(d) / s*_healthy(d), the attainable set's extent along the manoeuvre's rest-to-rest
-torque direction d = J e / |J e| (an LP, :class:`ftcstack.fdd.saturation.AttainableTorque`).
+torque direction d = J e / |J e| (an LP, :class:`ftcstack.allocation.torque_lp.AttainableTorque`).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ftcstack.config import PlantTable, load_plant_table
-from ftcstack.fdd.saturation import AttainableTorque
+from ftcstack.allocation.torque_lp import AttainableTorque
 from ftcstack.papers.stacks.dftc_attitude import DFTCAttitudeStack
 from vehicles.rlv import RLVAttitudePlant, quat_from_euler
 

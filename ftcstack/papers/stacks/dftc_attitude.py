@@ -53,7 +53,8 @@ import daqp
 import numpy as np
 
 from ftcstack.config import PlantTable, load_plant_table
-from ftcstack.fdd.saturation import AttainableTorque, EffectiveDepth, bang_bang_time_s, cutback_gain
+from ftcstack.allocation.torque_lp import AttainableTorque
+from ftcstack.fdd.saturation import EffectiveDepth, bang_bang_time_s, cutback_gain
 from ftcstack.topics import PlantCommand, PlantSample
 
 POLICIES = ("direction", "preferred", "min_time")
