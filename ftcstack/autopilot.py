@@ -37,7 +37,7 @@ from ftcstack.estimation import AttitudePositionEkf
 from ftcstack.fdd.stage import FaultDetection
 from ftcstack.health.battery import BatteryMonitor
 from ftcstack.health.reliability import ReliabilityMonitor
-from ftcstack.params import ParamStore
+from ftcstack.params import ParamRouter, ParamStore
 from ftcstack.topics import (ActuatorCommand, ActuatorSetpoint, AllocatorStatus, AttainableSet,
                              AttitudeSetpoint, BatteryHealth,
                              FaultReport, LandedState, NavState, RateSetpoint,
@@ -104,6 +104,10 @@ class MultirotorAutopilot:
         self.motor_output = MultirotorMotorOutput.from_airframe(airframe)
         self.hover_thrust_n = airframe.mass_kg * 9.80665
         self.commander = Commander(self.params, self.hover_thrust_n)
+        #: the one parameter path: a changed parameter reconfigures the stages that read it
+        self.param_router = ParamRouter(self.params)
+        for role, stage in self.commander.param_stages().items():
+            self.param_router.register(role, stage)
         #: per-actuator effectiveness and reliability weights fed to the mixer: the FDD stage
         #: writes its accepted effectiveness estimates here each tick, the reliability stage
         #: its weights
@@ -143,6 +147,7 @@ class MultirotorAutopilot:
         #: battery health monitor (REFERENCE §003 PHM, ftcstack.health.battery): EKF on each new
         #: power-module reading, its BatteryHealth to the commander's failsafes
         self.battery_monitor = BatteryMonitor.from_airframe(airframe, self.params)
+        self.param_router.register("battery", self.battery_monitor)
         self.battery_health: BatteryHealth | None = None
         #: the fleet member (ftcstack.fleet.member), when the vehicle is in a fleet
         self.fleet = None
@@ -173,6 +178,7 @@ class MultirotorAutopilot:
         self.reliability = ReliabilityMonitor.from_airframe(
             airframe, self.params, self.allocator.b_nominal, self.motor_output,
             self._task_rate_hz("reliability"))
+        self.param_router.register("reliability", self.reliability)
         self.reliability_report: ReliabilityReport | None = None
 
     # ------------------------------------------------------------------ the tick

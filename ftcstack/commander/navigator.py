@@ -19,8 +19,8 @@ import numpy as np
 
 from ftcstack.commander.land_detector import GROUND_CONTACT_US
 from ftcstack.commander.state import EXTERNAL_MODES, CommanderState
-from ftcstack.commander.trajectory import (ORBIT_RADIUS_MAX_M, ORBIT_SPEED_MAX_M_S,
-                                           MissionItem, Orbit, Segment, orbit_step, trapezoid_s)
+from ftcstack.commander.trajectory import (ORBIT_RADIUS_MAX_M, ORBIT_SPEED_MAX_M_S, MissionItem,
+                                           Orbit, Segment, orbit_step, trapezoid_s)
 from ftcstack.params import ParamStage
 from ftcstack.topics import FleetGuidance, LandedState, NavState, StateEstimate, TrajectorySetpoint
 

@@ -1,4 +1,6 @@
-"""Fault-tolerant flocking guidance: the extended Cucker-Smale law of REFERENCE §003 ("Fleet").
+"""Fault-tolerant flocking guidance: the extended Cucker-Smale law of Theilliol, Zhang,
+Chamseddine et al., "Fault-Tolerant Control Methods Design: Applications to UAVs Testbed"
+(fault-tolerant flocking).
 
 Pure numpy, no I/O, no zenoh. For member i of a fleet (positions x, velocities v in the SHARED
 fleet frame, NED about the fleet origin, m and m/s; fault weights w):
@@ -40,6 +42,7 @@ for a position controller is v_sp = sat(v_i + a_i T_lead, v_max) (a lead, not an
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Iterable, Sequence
 
@@ -84,13 +87,17 @@ class FlockingParams:
             raise ValueError("FLK_WSTAR must be in (0, 1)")
 
     @classmethod
-    def from_store(cls, store: object) -> "FlockingParams":
-        """From a :class:`ftcstack.params.ParamStore` (anything with ``get(name)``)."""
-        g = store.get  # type: ignore[attr-defined]
-        return cls(g("FLK_R0"), g("FLK_THETA"), g("FLK_KREP"), g("FLK_KA"), g("FLK_BETA"),
-                   g("FLK_ALEN"), g("FLK_HC"), g("FLK_RK"), g("FLK_R"), g("FLK_RS"),
-                   g("FLK_WSTAR"), g("FLK_AMAX"), g("FLK_VMAX"), g("FLK_TLEAD"), g("FLK_WL"),
-                   g("FLK_GKP"), g("FLK_RBL"))
+    def from_store(cls, params: Mapping[str, float]) -> "FlockingParams":
+        """From the parameter values (a :class:`ftcstack.params.ParamStore` or any mapping
+        with ``get(name)``): the FLK_* names of :data:`FLOCKING_PARAMS`, in field order."""
+        return cls(*(params.get(name) for name in FLOCKING_PARAMS))
+
+
+#: the parameters of :class:`FlockingParams`, in its field order
+FLOCKING_PARAMS: tuple[str, ...] = (
+    "FLK_R0", "FLK_THETA", "FLK_KREP", "FLK_KA", "FLK_BETA", "FLK_ALEN", "FLK_HC", "FLK_RK",
+    "FLK_R", "FLK_RS", "FLK_WSTAR", "FLK_AMAX", "FLK_VMAX", "FLK_TLEAD", "FLK_WL", "FLK_GKP",
+    "FLK_RBL")
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,7 +111,7 @@ class FleetGoal:
 
 def r0_for_span(span_m: float, factor: float = _d("FLK_R0SPAN")) -> float:
     """Safety distance for an airframe of tip-to-tip span ``span_m``: factor x span, factor >= 2
-    (issue 6: r0 at least two vehicle spans)."""
+    (r0 at least two vehicle spans, so that neighbours never touch)."""
     if span_m <= 0:
         raise ValueError("span must be > 0")
     return max(2.0, float(factor)) * float(span_m)

@@ -1,5 +1,6 @@
 """The vehicle's side of the fleet: its own state out, the others' in, the flocking law run on
-the estimates (REFERENCE §003 "Fleet", docs/FLEET.md).
+the estimates (the fault-tolerant flocking of Theilliol, Zhang, Chamseddine et al., "Fault-Tolerant Control Methods Design: Applications to UAVs Testbed";
+docs/FLEET.md).
 
 A :class:`FleetMember` lives in the autopilot (the stack side: it sees the EKF estimate, the
 commander's status, the FDD report, reliability and battery health, never the plant). Each
@@ -30,18 +31,19 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import replace
-from typing import Protocol
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from typing import ClassVar, Protocol
 
 import numpy as np
 
 from ftcstack.estimation.geo import MapProjection
-from ftcstack.fleet.encoding import (GOAL_ALTITUDE, GOAL_ENGAGE, GOAL_RENDEZVOUS,
-                                     GOAL_VELOCITY, FleetGoalMessage)
-from ftcstack.fleet.flocking import (FleetGoal, FlockingParams, _stack, effective_radius,
-                                     flock_accel_all, r0_for_span)
-from ftcstack.topics import (FaultReport, FleetGuidance, FleetMemberState, LandedState,
-                             NavState, StateEstimate, VehicleStatus)
+from ftcstack.fleet.encoding import GOAL_ALTITUDE, GOAL_RENDEZVOUS, GOAL_VELOCITY, FleetGoalMessage
+from ftcstack.fleet.flocking import (FLOCKING_PARAMS, FleetGoal, FlockingParams, _stack,
+                                     effective_radius, flock_accel_all, r0_for_span)
+from ftcstack.params import ParamStage
+from ftcstack.topics import (FaultReport, FleetGuidance, FleetMemberState, LandedState, NavState,
+                             StateEstimate, VehicleStatus)
 
 #: PX4 SITL's default home: the default fleet origin (lat deg, lon deg, alt AMSL m)
 DEFAULT_FLEET_ORIGIN = (47.397742, 8.545594, 488.0)
@@ -81,7 +83,7 @@ def airframe_span_m(rotor_positions_frd_m: np.ndarray) -> float:
 
 
 def member_weight(status: VehicleStatus, report: FaultReport | None, w_star: float) -> float:
-    """Fault weight w_i (REFERENCE §003): 0 when the member is out of order (disarmed, on the
+    """Fault weight w_i (Theilliol, Zhang, Chamseddine et al., fault-tolerant flocking): 0 when the member is out of order (disarmed, on the
     ground, or in Return / Land: it has left the flock), w* while an actuator is isolated
     (momentary actuator fault), 1 healthy."""
     if (not status.armed or status.landed_state == LandedState.ON_GROUND
@@ -105,15 +107,23 @@ def member_flags(status: VehicleStatus, report: FaultReport | None, weight: floa
     return flags
 
 
-class FleetMember:
+@dataclass(frozen=True, slots=True)
+class FleetMemberSettings:
+    flock: FlockingParams      # the law's constants, r0 widened to the airframe's span
+    pub_period_us: int         # 1 / FLK_RATE
+    nav_sigma: float           # FLK_NSIG
+
+
+class FleetMember(ParamStage):
     """One vehicle's fleet agent (see the module docstring). ``origin`` is the fleet origin
     (lat deg, lon deg, alt AMSL m), the same for every member."""
 
-    def __init__(self, bus: FleetBus, params: object, span_m: float,
+    PARAMS: ClassVar[tuple[str, ...]] = FLOCKING_PARAMS + ("FLK_R0SPAN", "FLK_RATE", "FLK_NSIG")
+
+    def __init__(self, bus: FleetBus, params: Mapping[str, float], span_m: float,
                  origin: tuple[float, float, float] = DEFAULT_FLEET_ORIGIN) -> None:
         self.bus = bus
         self.sysid = int(bus.sysid)
-        self.params = params
         self.origin = tuple(float(v) for v in origin)
         self.proj = MapProjection(self.origin[0], self.origin[1])
         self.span_m = float(span_m)
@@ -126,17 +136,26 @@ class FleetMember:
         self.own: FleetMemberState | None = None
         self._offset: np.ndarray | None = None
         self._offset_key: tuple[float, float, float] | None = None
-        self.refresh_params()
+        self.configure(params)
 
-    def refresh_params(self) -> None:
-        """Re-read the FLK_* params (after a PARAM_SET)."""
-        p = self.params
-        self.flock = FlockingParams.from_store(p)
-        r0 = max(self.flock.r0_m, r0_for_span(self.span_m, p.get("FLK_R0SPAN")))
-        if r0 != self.flock.r0_m:
-            self.flock = replace(self.flock, r0_m=r0)
+    def configure(self, params: Mapping[str, float]) -> None:
+        """The law's constants (FLK_*), r0 at least FLK_R0SPAN airframe spans, the publication
+        period (1 / FLK_RATE) and the navigation margin's FLK_NSIG."""
+        flock = FlockingParams.from_store(params)
+        r0 = max(flock.r0_m, r0_for_span(self.span_m, params["FLK_R0SPAN"]))
+        if r0 != flock.r0_m:
+            flock = replace(flock, r0_m=r0)
+        self.settings = FleetMemberSettings(flock, int(round(1e6 / params["FLK_RATE"])),
+                                            float(params["FLK_NSIG"]))
         self.r0_law_m = r0
-        self.pub_period_us = int(round(1e6 / p.get("FLK_RATE")))
+
+    @property
+    def flock(self) -> FlockingParams:
+        return self.settings.flock
+
+    @property
+    def pub_period_us(self) -> int:
+        return self.settings.pub_period_us
 
     @property
     def r0_m(self) -> float:
@@ -186,7 +205,7 @@ class FleetMember:
         steps (so R_eff does not flicker with eph); 0 when eph is unknown."""
         if not (math.isfinite(eph_m) and eph_m > 0):
             return 0.0
-        return round(float(self.params.get("FLK_NSIG")) * math.sqrt(2.0) * eph_m, 1)
+        return round(self.settings.nav_sigma * math.sqrt(2.0) * eph_m, 1)
 
     def step(self, now_us: int, est: StateEstimate | None, status: VehicleStatus,
              report: FaultReport | None, ekf: object, r_g: float = float("nan"),

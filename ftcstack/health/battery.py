@@ -1,10 +1,11 @@
 """Battery health monitor: SoC / V_d / SoH / R_int EKF, coulomb counting, end-of-discharge
-prediction, warnings (REFERENCE §003 "Battery prognosis and health management").
+prediction, warnings (battery prognosis and health management of Theilliol, Zhang, Chamseddine
+et al., "Fault-Tolerant Control Methods Design: Applications to UAVs Testbed").
 
 Inputs: the power module's measured pack voltage V and current I (``BatteryReading``; I > 0
 discharging) and the airframe's *nominal* battery (``BatteryConfig``), never the plant's truth.
 
-Model (the issue-5 contract, Chen & Rincon-Mora 2006), pack of ``cells`` in series::
+Model (Chen & Rincon-Mora, IEEE Trans. Energy Conversion 2006), pack of ``cells`` in series::
 
     SoC' = -I / (3600 C_0 SoH)                   C_0 nominal new-pack capacity (Ah)
     V_d' = -V_d / (R_d C_d) + I / C_d            RC branch (pack)
@@ -22,11 +23,9 @@ x = [SoC, V_d, SoH, R_int, delta], I the (trapezoidal) measured current over the
 
 kappa = R_d / R_int and tau_d = R_d C_d are the airframe's: the RC branch is assumed to age with
 the ohmic resistance and keep its time constant (the world's rule, vehicles/battery.py), delta
-(prior 1 +- BAT_RD_STD0) absorbs a pack whose ratio differs. Why: at a steady current SoC, SoH
-and R_d are nearly interchangeable in the voltage (on the flat middle of the OCV curve 10 mV of
-R_d I reads as ~1 % SoC), and only current changes on the scale of tau_d separate them; a free
-R_d drifted 20-50 % in the reference flights and took SoH with it (SoH 0.88-1.15 for a true
-0.8), tied to the well-observed R_int it stays within a few percent.
+(prior 1 +- BAT_RD_STD0) absorbs a pack whose ratio differs: at a steady current SoC, SoH and
+R_d are nearly interchangeable in the voltage, only current changes on the scale of tau_d
+separate them, and an R_d tied to the well-observed R_int stays within a few percent.
 
 SoH is estimated from *capacity*: it is the factor in the SoC equation, so it is seen through the
 SoC swing the voltage shows against the charge the current sensor counts (a 5 % current gain
@@ -47,204 +46,84 @@ counting ``soc_coulomb`` starts from the same value with the initial SoH and is 
 A new :class:`BatteryHealth` is built every ``PUBLISH_EVERY`` readings and after each prediction
 (building one costs ~10 us, the EKF step ~5 us).
 
-Prediction (every ``PRED_PERIOD_S``):
+Prediction (every ``PRED_PERIOD_S``, :mod:`ftcstack.health.battery_predict`): model-based at
+constant power P (the mean of V I in flight: a running mean, then an EMA of time constant
+``BAT_PRED_TAU``; or the planned current x the present voltage,
+:meth:`BatteryMonitor.set_planned_load`), the cut-off at a load peak P + BAT_PRED_KSIG sigma_P
+(sigma_P: std of the load about its 5 s mean, winsorised at 3 sigma so phase changes do not
+count); or a SoC-trajectory fit of order 1 / 2 whose weighted R^2 must reach
+``BAT_FIT_R2_MIN``.
 
-* model-based (``fit_order`` 0): the load is held at constant *power* P (a multirotor draws the
-  same power for the same thrust, so its current rises as the pack sags): P = the mean of V I in
-  flight (a running mean, then an EMA of time constant ``BAT_PRED_TAU``) or the planned current x
-  the present voltage (:meth:`BatteryMonitor.set_planned_load`). With V_d at its quasi-steady
-  value R_d I and R = R_int + R_d, I(s) = (E - sqrt(E^2 - 4 R P)) / (2 R), E = cells OCV(s). The
-  end of discharge is where the loaded terminal voltage first reaches V_cut = cells BAT1_V_EMPTY,
-  i.e. at a load peak P_pk = P + BAT_PRED_KSIG sigma_P (sigma_P: std of the load about its 5 s
-  mean, winsorised at 3 sigma so phase changes do not count); there I = P_pk / V_cut exactly, so
-  ``eod_soc`` = OCV^-1((V_cut + R P_pk / V_cut) / cells), and the time left is
-  t = integral_{eod_soc}^{SoC} 3600 C_0 SoH / I(s) ds (Simpson, ``PRED_NODES`` nodes; ~60 us).
-* SoC-trajectory fit (§003, ``fit_order`` 1 / 2): mu(t) = sum_{j<=m} delta_j t^j fitted to the
-  in-flight SoC estimates (1 Hz) by weighted least squares, delta = (H^T R^-1 H)^-1 H^T R^-1 Y
-  with R = diag(EKF SoC variance), from running sums (O(1) per sample), weighted R^2 checked
-  against ``BAT_FIT_R2_MIN`` (below it the model-based figure is used), extrapolated to the first
-  crossing of ``eod_soc`` after now.
-
-``BAT_PRED_MODE`` chooses (0 model-based, the default: it uses the estimated SoH and R_int and the
-known physics of the end of discharge, where the voltage knee makes the SoC trajectory bend and
-the trajectory fits cannot see it coming. Over 8 seeded ~19 min reference flights on a new pack
-(tests/test_battery_monitor.py) the largest endurance error from 25 % of the flight on was
-2.3-3.8 % model-based, 2.9-6.1 % first-order fit, 4.8-9.8 % second-order fit. On an aged pack
-(SoH 0.8, resistances x 2.1) the cut-off comes on the flat middle of the OCV curve, where
-eod_soc moves ~1 % SoC per 1 % of load, and every predictor is worse: 6-20 % model-based
-(conservative: short), 5-15 % first-order, 29-38 % second-order). ``remaining_s`` = t_eod - now,
+``BAT_PRED_MODE`` chooses (0 model-based, the default: it uses the estimated SoH and R_int and
+the physics of the end of discharge, where the voltage knee bends the SoC trajectory and the
+fits cannot see it coming; it has the smallest endurance error in the seeded reference flights
+of tests/unit/test_battery_monitor.py, new and aged packs). ``remaining_s`` = t_eod - now,
 ``endurance_s`` = t_eod - t_takeoff, ``rul_cycles`` = (SoH - BAT_SOH_EOL) / f.
 ``remaining_frac`` = (SoC - eod_soc) / (1 - eod_soc) clipped to [0, 1] (the usable charge left at
 the present load, what BATTERY_STATUS reports); ``warning`` 0..3 from it against BAT_LOW_THR /
 BAT_CRIT_THR / BAT_EMERGEN_THR (PX4 semantics: remaining below the threshold; while armed the
 level only rises). The lift-off surge is not the flight's load: the load statistics of the first
-``LOAD_SETTLE_S`` in the air are dropped then, and the warning level is not raised meanwhile (an
-X8 draws ~110 A for a moment at lift-off: its peak made a 55 % pack read 0 % left and latched an
-emergency landing 3 s after takeoff).
+``LOAD_SETTLE_S`` in the air are dropped then, and the warning level is not raised meanwhile
+(an X8 draws ~110 A for a moment at lift-off).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from dataclasses import dataclass
-from typing import Any
+from collections.abc import Mapping
+from typing import Any, ClassVar
 
 import numpy as np
 
-from ftcstack.params import PARAMS
+from ftcstack.health.battery_faults import (FAULT_CELL_FAIL, FAULT_DEEP_DISCHARGE,
+                                            FAULT_INCOMPATIBLE_VOLTAGE, FAULT_OVER_CURRENT,
+                                            FAULT_OVER_TEMPERATURE, FAULT_SPIKES,
+                                            FAULT_UNDER_TEMPERATURE, FaultEvidence)
+from ftcstack.health.battery_model import MODEL_PARAMS, BatteryModel, with_overrides
+from ftcstack.health.battery_predict import TrajectoryFit, time_to_cutoff
+from ftcstack.params import ParamStage
 from ftcstack.topics import BatteryHealth, BatteryReading
 
-# MAV_BATTERY_FAULT bits (common.xml)
-FAULT_DEEP_DISCHARGE = 1
-FAULT_SPIKES = 2
-FAULT_CELL_FAIL = 4
-FAULT_OVER_CURRENT = 8
-FAULT_OVER_TEMPERATURE = 16
-FAULT_UNDER_TEMPERATURE = 32
-FAULT_INCOMPATIBLE_VOLTAGE = 64
-
 PRED_PERIOD_S = 1.0        # prediction (and trajectory-fit sample) period, s
-PRED_NODES = 33            # Simpson nodes of the time-to-cut-off integral (odd)
 PUBLISH_EVERY = 10         # a new BatteryHealth every this many readings (10 Hz at 100 Hz)
 REACQUIRE_STD = 0.05       # SoC 1-sigma after a re-acquisition
 GATE_RELEASE = 50          # gated readings in a row before SoC is re-acquired
-FAULT_HOLD_S = 2.0         # a transient fault bit stays set this long after its last evidence
-OVER_TEMP_DEGC = 60.0
-UNDER_TEMP_DEGC = -10.0
 LOAD_FAST_TAU_S = 5.0      # the load's fast fluctuations: deviations from a mean over this, s
 LOAD_SIG0 = 0.02           # initial relative std of the load's fast fluctuations
 LOAD_SETTLE_S = 5.0        # lift-off surge: load statistics restarted, warning not raised, this long after takeoff
 SOC_EPS = 1e-4             # OCV derivative evaluated at SoC >= this (s ln s has slope -inf at 0)
 
 
-def _held_since(cond: bool, since_s: float, t_s: float) -> float:
-    """When a condition that holds now began: ``since_s`` kept, ``t_s`` if it begins now; NaN
-    while it does not hold (so ``t_s - since`` >= a hold time tests a debounced condition)."""
-    if not cond:
-        return math.nan
-    return t_s if since_s != since_s else since_s
+#: the parameters of the initial state, in the order of BatteryMonitor._init
+_INIT_PARAMS = ("BAT1_R_INTERNAL", "BAT_SOH_INIT", "BAT_SOC_INIT", "BAT_SOC_STD0",
+                "BAT_SOH_STD0", "BAT_R_STD0", "BAT_RD_STD0")
+#: what configure derives (besides the model), for derived_state
+_DERIVED = ("_cells", "_c0_as", "_v_cut", "_i_max", "_i_over", "_v_lo", "_v_hi", "_r_var",
+            "_i_noise", "_q_h", "_q_r", "_q_d", "_kappa", "_tau_d", "_coeffs_rev", "_vd_var",
+            "_gate", "_pred_mode", "_pred_tau", "_k_sig", "_r2_min", "_thr", "_cell_imb",
+            "_soh_eol", "_init")
 
 
-def _soc_clip(s: float) -> float:
-    return 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
-
-
-@dataclass(frozen=True, slots=True)
-class BatteryModel:
-    """The nominal battery the monitor assumes (airframe YAML + BAT1_* overrides). Pack-level
-    resistances/capacitance, per-cell OCV coefficients (V), ``capacity_ah`` = C_0 of a new pack."""
-
-    cells: int
-    capacity_ah: float
-    r_int_ohm: float                 # new-pack internal resistance R_0
-    rc_resistance_ohm: float
-    rc_capacitance_f: float
-    ocv_coeffs: tuple[float, ...]    # lambda_0 .. lambda_k
-    ocv_ln_coeff: float
-    cell_v_empty: float
-    cell_v_full: float
-    c_rating: float = 25.0
-    capacity_fade_per_cycle: float = 0.0
-    resistance_growth_per_cycle: float = 0.0
-    cycles: int = 0
-
-    def __post_init__(self) -> None:
-        problems = []
-        if not (isinstance(self.cells, int) and self.cells >= 1):
-            problems.append(f"cells must be an integer >= 1, got {self.cells!r}")
-        for name in ("capacity_ah", "rc_capacitance_f", "cell_v_empty", "cell_v_full", "c_rating"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                problems.append(f"{name} must be a finite number > 0, got {v!r}")
-        for name in ("r_int_ohm", "rc_resistance_ohm"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                problems.append(f"{name} must be a finite number >= 0, got {v!r}")
-        if not self.ocv_coeffs or not all(math.isfinite(c) for c in self.ocv_coeffs):
-            problems.append("ocv_coeffs must be a non-empty list of finite numbers, "
-                            f"got {self.ocv_coeffs!r}")
-        if not math.isfinite(self.ocv_ln_coeff):
-            problems.append(f"ocv_ln_coeff must be finite, got {self.ocv_ln_coeff!r}")
-        if self.cell_v_empty >= self.cell_v_full:
-            problems.append("cell_v_empty must be below cell_v_full")
-        if problems:
-            raise ValueError("BatteryModel: " + "; ".join(problems))
-
-    # ------------------------------------------------------------------ OCV
-    def ocv_cell(self, s: float) -> float:
-        """Cell OCV (V): sum lambda_i s^i + lambda_ln s ln s, s clipped to [0, 1] (0 ln 0 = 0)."""
-        s = _soc_clip(s)
-        c = self.ocv_coeffs
-        v = 0.0
-        for lam in reversed(c):
-            v = v * s + lam
-        return v + (self.ocv_ln_coeff * s * math.log(s) if s > 0.0 else 0.0)
-
-    def ocv_cell_array(self, s: np.ndarray) -> np.ndarray:
-        s = np.clip(s, 0.0, 1.0)
-        v = np.polyval(np.asarray(self.ocv_coeffs[::-1]), s)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ln = np.where(s > 0.0, s * np.log(np.maximum(s, 1e-300)), 0.0)
-        return v + self.ocv_ln_coeff * ln
-
-    @property
-    def r_present_ohm(self) -> float:
-        """R_0 (1 + g N): the pack's expected internal resistance at its known cycle count."""
-        return self.r_int_ohm * (1.0 + self.resistance_growth_per_cycle * self.cycles)
-
-    @property
-    def soh_present(self) -> float:
-        """1 - f N: the pack's expected SoH at its known cycle count (>= 0.05)."""
-        return max(0.05, 1.0 - self.capacity_fade_per_cycle * self.cycles)
-
-    @classmethod
-    def from_airframe(cls, airframe: Any, params: Any = None) -> "BatteryModel":
-        """From ``airframe.battery`` (BatteryConfig), BAT1_CAPACITY / BAT1_R_INTERNAL /
-        BAT1_V_EMPTY / BAT1_V_CHARGED overriding where >= 0 (> 0 for the capacity)."""
-        b = airframe.battery
-        missing = [f for f in ("ocv_coeffs", "ocv_ln_coeff", "rc_resistance_ohm", "rc_capacitance_f")
-                   if not hasattr(b, f)]
-        if missing:
-            raise ValueError(f"airframe {getattr(airframe, 'name', '?')!r}: battery block lacks "
-                             f"{', '.join(missing)} (the issue-5 equivalent-circuit fields)")
-
-        def over(name: str, default: float, positive: bool = False) -> float:
-            if params is None or name not in params:
-                return float(default)
-            v = float(params[name])
-            return v if (v > 0 if positive else v >= 0) else float(default)
-
-        return cls(
-            cells=int(b.cells),
-            capacity_ah=over("BAT1_CAPACITY", b.capacity_mah, positive=True) / 1000.0,
-            r_int_ohm=float(b.internal_resistance_ohm),
-            rc_resistance_ohm=float(b.rc_resistance_ohm),
-            rc_capacitance_f=float(b.rc_capacitance_f),
-            ocv_coeffs=tuple(float(c) for c in b.ocv_coeffs),
-            ocv_ln_coeff=float(b.ocv_ln_coeff),
-            cell_v_empty=over("BAT1_V_EMPTY", b.cell_v_empty, positive=True),
-            cell_v_full=over("BAT1_V_CHARGED", b.cell_v_full, positive=True),
-            c_rating=float(b.c_rating),
-            capacity_fade_per_cycle=float(getattr(b, "capacity_fade_per_cycle", 0.0)),
-            resistance_growth_per_cycle=float(getattr(b, "resistance_growth_per_cycle", 0.0)),
-            cycles=int(getattr(b, "cycles", 0)),
-        )
-
-
-#: the BAT* defaults of the parameter table (used when the monitor is given no ParamStore)
-DEFAULTS: dict[str, float] = {p.name: p.default for p in PARAMS if p.name.startswith("BAT")}
-
-
-class BatteryMonitor:
+class BatteryMonitor(ParamStage):
     """SoC/SoH EKF, coulomb counting and endurance prediction (module docstring).
 
     ``step`` is called every tick; a ``None`` reading returns :attr:`last`. Counters:
     ``rejected`` (readings ignored as invalid), ``gated`` (innovations not fused), ``fused``.
     """
 
-    def __init__(self, model: BatteryModel, params: Any = None) -> None:
-        self.model = model
-        self._params = params
+    PARAMS: ClassVar[tuple[str, ...]] = MODEL_PARAMS + (
+        "BAT1_R_INTERNAL", "BAT_SOC_INIT", "BAT_SOC_STD0", "BAT_SOH_INIT", "BAT_SOH_STD0",
+        "BAT_SOH_RW", "BAT_SOH_EOL", "BAT_R_STD0", "BAT_RD_STD0", "BAT_R_RW", "BAT_VD_STD",
+        "BAT_V_NOISE", "BAT_I_NOISE", "BAT_GATE", "BAT_PRED_MODE", "BAT_PRED_TAU",
+        "BAT_PRED_KSIG", "BAT_FIT_R2_MIN", "BAT_LOW_THR", "BAT_CRIT_THR", "BAT_EMERGEN_THR",
+        "BAT_CELL_IMB")
+
+    def __init__(self, model: BatteryModel, params: Mapping[str, float]) -> None:
+        """``model``: the airframe's nominal pack (the BAT1_* overrides are applied by
+        :meth:`configure`)."""
+        self._nominal = model
+        self.model = with_overrides(model, params)
         self.rejected = 0
         self.gated = 0
         self.fused = 0
@@ -282,52 +161,31 @@ class BatteryMonitor:
         self.fit_remaining_s = {1: math.nan, 2: math.nan}
         self.fit_r2 = {1: math.nan, 2: math.nan}
         self.fit_order_used = 0
-        self._fit_sums = [0.0] * 9      # S w t^0..4, S w y t^0..2, S w y^2
-        self._fit_n = 0
+        self._fit = TrajectoryFit()
         self._warning = 0
         self._armed = False
-        self._fault_seen: dict[int, float] = {}
-        self._deep_t_s = math.nan
-        self._latched_faults = 0
+        self._faults = FaultEvidence()
         self._pub_count = 0
         self._cells_nan = np.full(model.cells, np.nan)
-        self._cell_imb_t_s = math.nan
         self._grid_s = np.linspace(0.0, 1.0, 501)
         ocv = np.maximum.accumulate(self.model.ocv_cell_array(self._grid_s))   # monotone for inversion
         self._grid_ocv = ocv + np.arange(ocv.size) * 1e-9                      # strictly increasing
-        self._refresh()
-        if params is not None and hasattr(params, "on_change"):
-            params.on_change(self._on_param)
+        self.configure(params)
         self.last = self._publish(0, math.nan, math.nan, self._cells_nan)
 
-    # ------------------------------------------------------------------ construction / params
     @classmethod
-    def from_airframe(cls, airframe: Any, params: Any = None) -> "BatteryMonitor":
-        return cls(BatteryModel.from_airframe(airframe, params), params)
+    def from_airframe(cls, airframe: Any, params: Mapping[str, float]) -> "BatteryMonitor":
+        return cls(BatteryModel.from_airframe(airframe), params)
 
-    def _param(self, name: str) -> float:
-        p = self._params
-        if p is not None and name in p:
-            return float(p[name])
-        return float(DEFAULTS[name])
-
-    def _on_param(self, name: str, value: float) -> None:
-        if name.startswith("BAT"):
-            if name in ("BAT1_CAPACITY", "BAT1_V_EMPTY", "BAT1_V_CHARGED"):
-                m = self.model
-                cap = float(value) / 1000.0 if name == "BAT1_CAPACITY" and value > 0 else m.capacity_ah
-                ve = float(value) if name == "BAT1_V_EMPTY" and value > 0 else m.cell_v_empty
-                vf = float(value) if name == "BAT1_V_CHARGED" and value > 0 else m.cell_v_full
-                try:
-                    self.model = BatteryModel(**{**{f: getattr(m, f) for f in m.__slots__},
-                                                 "capacity_ah": cap, "cell_v_empty": ve,
-                                                 "cell_v_full": vf})
-                except ValueError:
-                    pass                                       # inconsistent pair: keep the old model
-            self._refresh()
-
-    def _refresh(self) -> None:
-        m = self.model
+    # ------------------------------------------------------------------ parameters
+    def configure(self, params: Mapping[str, float]) -> None:
+        """The pack with the BAT1_* overrides (an inconsistent set keeps the airframe's pack)
+        and the EKF / prediction / warning constants derived from it and the BAT_* values."""
+        try:
+            self.model = m = with_overrides(self._nominal, params)
+        except ValueError:
+            self.model = m = self._nominal
+        p = params
         self._cells = float(m.cells)
         self._c0_as = 3600.0 * m.capacity_ah
         self._v_cut = m.cells * m.cell_v_empty
@@ -335,24 +193,30 @@ class BatteryMonitor:
         self._i_over = m.c_rating * m.capacity_ah
         self._v_lo = m.cells * 2.0
         self._v_hi = m.cells * max(4.5, m.cell_v_full + 0.3)
-        self._r_var = self._param("BAT_V_NOISE") ** 2
-        self._i_noise = self._param("BAT_I_NOISE")
-        self._q_h = self._param("BAT_SOH_RW") ** 2
-        self._q_r = (self._param("BAT_R_RW") * max(m.r_present_ohm, 1e-3)) ** 2
-        self._q_d = self._param("BAT_R_RW") ** 2
+        self._r_var = float(p["BAT_V_NOISE"]) ** 2
+        self._i_noise = float(p["BAT_I_NOISE"])
+        self._q_h = float(p["BAT_SOH_RW"]) ** 2
+        self._q_r = (float(p["BAT_R_RW"]) * max(m.r_present_ohm, 1e-3)) ** 2
+        self._q_d = float(p["BAT_R_RW"]) ** 2
         self._kappa = m.rc_resistance_ohm / m.r_int_ohm if m.r_int_ohm > 0 else 0.0
         self._tau_d = m.rc_resistance_ohm * m.rc_capacitance_f    # kept as the pack ages
         self._coeffs_rev = tuple(reversed(m.ocv_coeffs))
-        self._vd_var = self._param("BAT_VD_STD") ** 2
-        self._gate = self._param("BAT_GATE")
-        self._pred_mode = int(self._param("BAT_PRED_MODE"))
-        self._pred_tau = self._param("BAT_PRED_TAU")
-        self._k_sig = self._param("BAT_PRED_KSIG")
-        self._r2_min = self._param("BAT_FIT_R2_MIN")
-        self._thr = (self._param("BAT_LOW_THR"), self._param("BAT_CRIT_THR"),
-                     self._param("BAT_EMERGEN_THR"))
-        self._cell_imb = self._param("BAT_CELL_IMB")
-        self._soh_eol = self._param("BAT_SOH_EOL")
+        self._vd_var = float(p["BAT_VD_STD"]) ** 2
+        self._gate = float(p["BAT_GATE"])
+        self._pred_mode = int(float(p["BAT_PRED_MODE"]))
+        self._pred_tau = float(p["BAT_PRED_TAU"])
+        self._k_sig = float(p["BAT_PRED_KSIG"])
+        self._r2_min = float(p["BAT_FIT_R2_MIN"])
+        self._thr = (float(p["BAT_LOW_THR"]), float(p["BAT_CRIT_THR"]),
+                     float(p["BAT_EMERGEN_THR"]))
+        self._cell_imb = float(p["BAT_CELL_IMB"])
+        self._soh_eol = float(p["BAT_SOH_EOL"])
+        # the initial state and its 1-sigma (used at the first valid reading)
+        self._init = tuple(float(p[n]) for n in _INIT_PARAMS)
+
+    def derived_state(self) -> dict[str, Any]:
+        return {"model": dataclasses.asdict(self.model),
+                **{n: getattr(self, n) for n in _DERIVED}}
 
     # ------------------------------------------------------------------ inputs
     def set_planned_load(self, current_a: float | None) -> None:
@@ -395,7 +259,7 @@ class BatteryMonitor:
             ok, t_us, v, i = False, -1, math.nan, math.nan
         if not ok or t_us <= self._t_prev_us:
             self.rejected += 1
-            self._fault_seen[FAULT_SPIKES] = now_us * 1e-6
+            self._faults.seen[FAULT_SPIKES] = now_us * 1e-6
             return self.last
         if not self._initialised:
             if not self._initialise(t_us, v, i, armed):
@@ -441,22 +305,17 @@ class BatteryMonitor:
         """First valid reading: SoC from BAT_SOC_INIT, or OCV^-1 of the resting voltage
         (V + R_int I) / cells; SoH from BAT_SOH_INIT or the airframe's cycle count."""
         m = self.model
-        r_user = self._param("BAT1_R_INTERNAL")
+        r_user, soh0, soc0, sd_s, sd_h, sd_r0, sd_d = self._init
         self.x_r = r_user if r_user >= 0.0 else m.r_present_ohm
-        soh0 = self._param("BAT_SOH_INIT")
         self.x_soh = soh0 if soh0 > 0.0 else m.soh_present
-        soc0 = self._param("BAT_SOC_INIT")
         if soc0 < 0.0:
             cell_v = (v + self.x_r * i) / m.cells
             soc0 = self.ocv_inverse_soc(cell_v)
             if not (m.cell_v_empty - 0.8 <= cell_v <= m.cell_v_full + 0.15):
-                self._latched_faults |= FAULT_INCOMPATIBLE_VOLTAGE
+                self._faults.latched |= FAULT_INCOMPATIBLE_VOLTAGE
         self.x_soc = soc0
         self.x_vd = self.x_rd * i
-        sd_s = self._param("BAT_SOC_STD0")
-        sd_h = self._param("BAT_SOH_STD0")
-        sd_r = self._param("BAT_R_STD0") * max(self.x_r, 1e-3)
-        sd_d = self._param("BAT_RD_STD0")
+        sd_r = sd_r0 * max(self.x_r, 1e-3)
         z = 0.0
         self._p = (sd_s * sd_s, z, z, z, z, self._vd_var + (sd_d * self.x_rd * i) ** 2, z, z, z,
                    sd_h * sd_h, z, z, sd_r * sd_r, z, sd_d * sd_d)
@@ -472,11 +331,28 @@ class BatteryMonitor:
     def _ekf(self, dt: float, i_avg: float, v: float, i: float) -> None:
         """Predict over dt with the mean current, update with (v, i). Plain floats, analytic
         Jacobians (module docstring); P is kept as its 15 unique entries."""
-        s, vd, h, r, dl = self.x_soc, self.x_vd, self.x_soh, self.x_r, self.x_dl
+        x = (self.x_soc, self.x_vd, self.x_soh, self.x_r, self.x_dl)
+        x, p = self._ekf_predict(dt, i_avg, x, self._p)
+        (s, vd, h, r, dl), p = self._ekf_update(v, i, x, p)
+        (pss, psv, psh, psr, psd, pvv, pvh, pvr, pvd, phh, phr, phd, prr, prd, pdd) = p
+        # keep the state physical and P's diagonal positive
+        self.x_soc = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+        self.x_vd = vd
+        self.x_soh = 0.05 if h < 0.05 else (2.0 if h > 2.0 else h)
+        self.x_r = 0.0 if r < 0.0 else r
+        self.x_dl = 0.05 if dl < 0.05 else dl
+        self._p = (pss if pss > 1e-12 else 1e-12, psv, psh, psr, psd,
+                   pvv if pvv > 1e-12 else 1e-12, pvh, pvr, pvd,
+                   phh if phh > 1e-12 else 1e-12, phr, phd,
+                   prr if prr > 1e-16 else 1e-16, prd, pdd if pdd > 1e-16 else 1e-16)
+
+    def _ekf_predict(self, dt: float, i_avg: float, x: tuple[float, ...], p: tuple[float, ...]
+                     ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """The EKF's prediction over dt with the mean current ``i_avg``: (x, P)."""
+        s, vd, h, r, dl = x
         kap = self._kappa
         rd = kap * r * dl                        # R_d = kappa R_int delta
-        (pss, psv, psh, psr, psd, pvv, pvh, pvr, pvd, phh, phr, phd, prr, prd,
-         pdd) = self._p
+        (pss, psv, psh, psr, psd, pvv, pvh, pvr, pvd, phh, phr, phd, prr, prd, pdd) = p
         # ---- predict: s+ = s - k I / h,  vd+ = a vd + rd (1 - a) I
         a = math.exp(-dt / self._tau_d) if self._tau_d > 0.0 else 0.0
         k = dt / self._c0_as
@@ -502,6 +378,15 @@ class BatteryMonitor:
         phh += self._q_h * dt
         prr += self._q_r * dt
         pdd += self._q_d * dt
+        return (s, vd, h, r, dl), (pss, psv, psh, psr, psd, pvv, pvh, pvr, pvd, phh, phr, phd,
+                                   prr, prd, pdd)
+
+    def _ekf_update(self, v: float, i: float, x: tuple[float, ...], p: tuple[float, ...]
+                    ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """The EKF's update with the reading (v, i) (H = [c, -1, 0, -i, 0]), unless the
+        chi-square gate BAT_GATE rejects it (then SoC may be re-acquired): (x, P)."""
+        s, vd, h, r, dl = x
+        (pss, psv, psh, psr, psd, pvv, pvh, pvr, pvd, phh, phr, phd, prr, prd, pdd) = p
         # ---- update: V = cells OCV(s) - vd - r i,  H = [c, -1, 0, -i, 0]
         m = self.model
         sc = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
@@ -533,7 +418,7 @@ class BatteryMonitor:
                 psv = psh = psr = psd = 0.0
                 self._gated_run = 0
                 self.reacquired += 1
-            self._fault_seen[FAULT_SPIKES] = self._t_prev_us * 1e-6
+            self._faults.seen[FAULT_SPIKES] = self._t_prev_us * 1e-6
         else:
             self._gated_run = 0
             gk = y / sden
@@ -559,16 +444,8 @@ class BatteryMonitor:
             prd -= ur * ud * inv
             pdd -= ud * ud * inv
             self.fused += 1
-        # keep the state physical and P's diagonal positive
-        self.x_soc = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
-        self.x_vd = vd
-        self.x_soh = 0.05 if h < 0.05 else (2.0 if h > 2.0 else h)
-        self.x_r = 0.0 if r < 0.0 else r
-        self.x_dl = 0.05 if dl < 0.05 else dl
-        self._p = (pss if pss > 1e-12 else 1e-12, psv, psh, psr, psd,
-                   pvv if pvv > 1e-12 else 1e-12, pvh, pvr, pvd,
-                   phh if phh > 1e-12 else 1e-12, phr, phd,
-                   prr if prr > 1e-16 else 1e-16, prd, pdd if pdd > 1e-16 else 1e-16)
+        return (s, vd, h, r, dl), (pss, psv, psh, psr, psd, pvv, pvh, pvr, pvd, phh, phr, phd,
+                                   prr, prd, pdd)
 
     # ------------------------------------------------------------------ prediction
     def _load_power_w(self) -> float:
@@ -576,84 +453,6 @@ class BatteryMonitor:
             v = self._v_filt if self._v_filt == self._v_filt else self._v_cut
             return self._planned_current_a * v
         return self._p_load_w
-
-    def _model_prediction(self, p_w: float, p_peak_w: float) -> tuple[float, float]:
-        """(eod_soc, time to the cut-off s) at constant power ``p_w``, the cut-off reached at
-        the load peaks ``p_peak_w`` (module docstring)."""
-        m = self.model
-        r_tot = max(self.x_r + self.x_rd, 1e-6)
-        e_eod = self._v_cut + r_tot * p_peak_w / self._v_cut
-        s_eod = self.ocv_inverse_soc(e_eod / m.cells)
-        s_now = self.x_soc
-        if s_now <= s_eod:
-            return s_eod, 0.0
-        nodes = np.linspace(s_eod, s_now, PRED_NODES)
-        e = m.cells * m.ocv_cell_array(nodes)
-        disc = e * e - 4.0 * r_tot * p_w
-        if np.any(disc < 0.0):                   # the power is not deliverable before s_eod
-            bad = np.nonzero(disc < 0.0)[0]
-            s_eod = float(nodes[bad[-1]])
-            if s_now <= s_eod:
-                return s_eod, 0.0
-            nodes = np.linspace(s_eod, s_now, PRED_NODES)
-            e = m.cells * m.ocv_cell_array(nodes)
-            disc = np.maximum(e * e - 4.0 * r_tot * p_w, 0.0)
-        cur = (e - np.sqrt(disc)) / (2.0 * r_tot)
-        f = (self._c0_as * self.x_soh) / np.maximum(cur, 1e-6)
-        hstep = (s_now - s_eod) / (PRED_NODES - 1)
-        t = hstep / 3.0 * (f[0] + f[-1] + 4.0 * f[1:-1:2].sum() + 2.0 * f[2:-1:2].sum())
-        return s_eod, float(t)
-
-    def _fit_add(self, t_s: float, soc: float, var: float) -> None:
-        t = t_s / 1000.0                          # ks: keeps t^4 tame
-        w = 1.0 / max(var, 1e-10)
-        sm = self._fit_sums
-        wt = w
-        for j in range(5):
-            sm[j] += wt
-            if j < 3:
-                sm[5 + j] += wt * soc
-            wt *= t
-        sm[8] += w * soc * soc
-        self._fit_n += 1
-
-    def _fit(self, order: int, t_now_s: float, eod: float) -> tuple[float, float]:
-        """(R^2, time to eod_soc from now, s) of the weighted LS fit of ``order`` (1 or 2)."""
-        n = order + 1
-        if self._fit_n < 3 * n:
-            return math.nan, math.nan
-        sm = self._fit_sums
-        a = np.array([[sm[i + j] for j in range(n)] for i in range(n)])
-        b = np.array(sm[5:5 + n])
-        try:
-            d = np.linalg.solve(a, b)
-        except np.linalg.LinAlgError:
-            return math.nan, math.nan
-        ss_res = sm[8] - 2.0 * float(d @ b) + float(d @ a @ d)
-        ss_tot = sm[8] - sm[5] * sm[5] / sm[0]
-        r2 = 1.0 - ss_res / ss_tot if ss_tot > 0 else math.nan
-        tn = t_now_s / 1000.0
-        if order == 1:
-            if d[1] >= 0:
-                return r2, math.nan
-            t_e = (eod - d[0]) / d[1]
-        else:
-            c2, c1, c0 = d[2], d[1], d[0] - eod
-            if abs(c2) < 1e-12:
-                if c1 >= 0:
-                    return r2, math.nan
-                t_e = -c0 / c1
-            else:
-                disc = c1 * c1 - 4.0 * c2 * c0
-                if disc < 0:
-                    return r2, math.nan
-                sq = math.sqrt(disc)
-                roots = sorted(((-c1 - sq) / (2 * c2), (-c1 + sq) / (2 * c2)))
-                later = [x for x in roots if x >= tn]
-                if not later:
-                    return r2, math.nan
-                t_e = later[0]
-        return r2, max(0.0, (t_e - tn) * 1000.0)
 
     def _predict(self, now_us: int, in_air: bool) -> None:
         p_w = self._load_power_w()
@@ -665,14 +464,15 @@ class BatteryMonitor:
             self.remaining_s = self.model_remaining_s = math.nan
             return
         p_peak = p_w + self._k_sig * math.sqrt(self._p_var) if self._planned_current_a is None else p_w
-        eod, t_model = self._model_prediction(p_w, p_peak)
+        eod, t_model = time_to_cutoff(self.model, self._v_cut, self._c0_as, self.x_soc, self.x_soh,
+                                      self.x_r + self.x_rd, p_w, p_peak, self.ocv_inverse_soc)
         self.eod_soc = eod
         self.model_remaining_s = t_model
         if in_air and self._t_takeoff_us >= 0:
             t_rel = (now_us - self._t_takeoff_us) * 1e-6
-            self._fit_add(t_rel, self.x_soc, self._p[0])
+            self._fit.add(t_rel, self.x_soc, self._p[0])
             for order in (1, 2):
-                self.fit_r2[order], self.fit_remaining_s[order] = self._fit(order, t_rel, eod)
+                self.fit_r2[order], self.fit_remaining_s[order] = self._fit.fit(order, t_rel, eod)
         mode = self._pred_mode
         used, rem = 0, t_model
         if mode in (1, 2):
@@ -689,7 +489,9 @@ class BatteryMonitor:
         if now_us - self._t_last_pred_us >= PRED_PERIOD_S * 1e6:
             self._t_last_pred_us = now_us
             self._predict(now_us, in_air)
-            self._faults(t_s, v, i, reading)
+            m = self.model
+            self._faults.check(t_s, v, i, reading, self._i_over, self._v_cut, m.cells,
+                               m.cell_v_empty, self._cell_imb)
             force = True
         self._pub_count += 1
         if not force and self._pub_count < PUBLISH_EVERY:
@@ -699,40 +501,8 @@ class BatteryMonitor:
         self.last = self._publish(now_us, v, i, cells)
         return self.last
 
-    def _faults(self, t_s: float, v: float, i: float, reading: BatteryReading) -> None:
-        """MAV_BATTERY_FAULT evidence, checked at the prediction rate."""
-        seen = self._fault_seen
-        if i > self._i_over:
-            seen[FAULT_OVER_CURRENT] = t_s
-        temp = reading.temperature_degc
-        if isinstance(temp, (int, float)) and math.isfinite(temp):
-            if temp > OVER_TEMP_DEGC:
-                seen[FAULT_OVER_TEMPERATURE] = t_s
-            elif temp < UNDER_TEMP_DEGC:
-                seen[FAULT_UNDER_TEMPERATURE] = t_s
-        # deep discharge: loaded voltage below the cut-off for 2 s (latched)
-        self._deep_t_s = _held_since(v < self._v_cut, self._deep_t_s, t_s)
-        if t_s - self._deep_t_s >= 2.0:
-            self._latched_faults |= FAULT_DEEP_DISCHARGE
-        cells = reading.cell_voltages_v
-        try:
-            cv = np.asarray(cells, dtype=float)
-        except (TypeError, ValueError):
-            cv = self._cells_nan
-        if cv.shape == (self.model.cells,) and np.all(np.isfinite(cv)):
-            imb = float(cv.max() - cv.min())
-            ve = self.model.cell_v_empty
-            low = float(cv.min()) < ve and float(cv.mean()) > ve + 0.1      # one cell at cut-off
-            self._cell_imb_t_s = _held_since(imb > self._cell_imb or low, self._cell_imb_t_s, t_s)
-            if t_s - self._cell_imb_t_s >= 2.0:
-                self._latched_faults |= FAULT_CELL_FAIL
-
     def fault_bitmask(self, t_s: float) -> int:
-        bits = self._latched_faults
-        for bit, t_seen in self._fault_seen.items():
-            if t_s - t_seen <= FAULT_HOLD_S:
-                bits |= bit
-        return bits
+        return self._faults.bitmask(t_s)
 
     @property
     def x_rd(self) -> float:
@@ -784,6 +554,6 @@ class BatteryMonitor:
             fault_bitmask=self.fault_bitmask(now_us * 1e-6))
 
 
-__all__ = ["BatteryModel", "BatteryMonitor", "DEFAULTS", "FAULT_DEEP_DISCHARGE", "FAULT_SPIKES",
+__all__ = ["BatteryModel", "BatteryMonitor", "FAULT_DEEP_DISCHARGE", "FAULT_SPIKES",
            "FAULT_CELL_FAIL", "FAULT_OVER_CURRENT", "FAULT_OVER_TEMPERATURE",
            "FAULT_UNDER_TEMPERATURE", "FAULT_INCOMPATIBLE_VOLTAGE"]

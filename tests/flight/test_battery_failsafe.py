@@ -1,4 +1,4 @@
-"""Battery failsafes of the commander (issue 5): COM_LOW_BAT_ACT levels and the remaining
+"""Battery failsafes of the commander: COM_LOW_BAT_ACT levels and the remaining
 flight time failsafe (COM_FLTT_*), fed with synthetic BatteryHealth sequences; no plant, no
 monitor; the autopilot wiring (the "battery" task) at the end, on a short SITL run."""
 
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from ftcstack.commander import Commander
-from ftcstack.params import ParamStore
+from ftcstack.params import ParamRouter, ParamStore
 from ftcstack.topics import BatteryHealth, LandedState, NavState, StateEstimate, StatusEvent
 
 G = 9.80665
@@ -42,6 +42,9 @@ class Flight:
         self.params = params or ParamStore()
         self.params.set("COM_SPOOLUP_TIME", 0.0)
         self.c = Commander(self.params, 2.0 * G)
+        self.router = ParamRouter(self.params)          # later sets reach the commander's parts
+        for role, stage in self.c.param_stages().items():
+            self.router.register(role, stage)
         self.t = 0
         self.pos = np.zeros(3)
         self.c.update_estimate(0, _est(0))

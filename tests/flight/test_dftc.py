@@ -454,10 +454,10 @@ def test_abort_lands_when_a_return_is_impossible() -> None:
     for k in range(100):
         c.dftc_check(k * 20_000, 5.0)
     assert c.nav_state == NavState.AUTO_LAND and "aborting: Land" in " ".join(c.events)
+    params.set("MC_DFTC_ABORT", 0)
     c2 = Commander(params, 20.0)
     c2.armed, c2.landed_state, c2.nav_state = True, LandedState.IN_AIR, NavState.AUTO_LOITER
     c2._est = _estimate(valid=True)
-    params.set("MC_DFTC_ABORT", 0)
     for k in range(100):
         c2.dftc_check(k * 20_000, 5.0)
     assert c2.nav_state == NavState.AUTO_LOITER and "task at risk" in " ".join(c2.events)

@@ -1,9 +1,10 @@
-"""Reliability-aware mixer (REFERENCE §003 "Reliability", issue 4 item 4).
+"""Reliability-aware mixer (the reliability-aware allocation of Theilliol, Zhang, Chamseddine
+et al., "Fault-Tolerant Control Methods Design: Applications to UAVs Testbed").
 
-Unit level: the §003 parallel-pair check (0.623 / 0.579 / 0.704), where the optimiser puts the
-load in a parallel pair and in series, the block-diagram grammar and R_g against §003's closed
-forms, the incremental load integral against the analytic exposure, the weights that make the
-allocator reproduce the planned loads, mode 2 weighted from the start, a plan never worse than
+Unit level: the lecture notes' parallel-pair check (0.623 / 0.579 / 0.704), where the optimiser
+puts the load in a parallel pair and in series, the block-diagram grammar and R_g against the
+notes' closed forms, the incremental load integral against the analytic exposure, the weights
+that make the allocator reproduce the planned loads, mode 2 weighted from the start, a plan never worse than
 the weights it was offered. Closed loop (hover + 9 squares, ~300 s, lockstep, seeded; ~35 s of
 wall time per flight): (a) the shipped rates, R_g at 40,000 s (the seed's horizon), X8 in each
 mode and the X4, on the nominal plant: optimal > heuristic > unweighted, X4 < X8 unweighted <
@@ -33,13 +34,13 @@ from vehicles.base import WorldConfig
 
 PAIR = ReliabilityBlock("parallel", blocks=(ReliabilityBlock("motor", motor=1),
                                             ReliabilityBlock("motor", motor=2)))
-LAM_PAIR = np.array([1e-3, 3e-3])     # reliable, weaker (REFERENCE §003 check)
+LAM_PAIR = np.array([1e-3, 3e-3])     # reliable, weaker (the lecture notes' check)
 BETA_PAIR = np.ones(2)
 
 
 def _qball_x8():
     """The X8 with Qball-like rates: 1e-3 and 3e-3 /s inside every coaxial pair (motor i+4
-    under motor i, the weaker one alternating top/bottom), beta = 1 (REFERENCE §003's check)."""
+    under motor i, the weaker one alternating top/bottom), beta = 1 (the lecture notes' check)."""
     af = load_airframe("octo_x8_coax")
     lam = [1e-3, 3e-3, 1e-3, 3e-3, 3e-3, 1e-3, 3e-3, 1e-3]
     return dataclasses.replace(af, rotors=tuple(dataclasses.replace(r, lambda0_per_s=x, beta=1.0)
@@ -56,7 +57,7 @@ def _r_g(diagram: Diagram, lam0: np.ndarray, beta: np.ndarray, t_s: float,
 # --------------------------------------------------------------------------- the model
 
 def test_reference_pair_check_and_where_the_optimum_loads() -> None:
-    """§003: lambda = 1e-3, 3e-3 /s, beta = 1, t = 300 s, pair load 2 (1 + 1 = even split)."""
+    """The lecture notes' check: lambda = 1e-3, 3e-3 /s, beta = 1, t = 300 s, pair load 2 (1 + 1 = even split)."""
     d = Diagram(PAIR, 2)
     even = _r_g(d, LAM_PAIR, BETA_PAIR, 300.0, [1.0, 1.0])
     on_reliable = _r_g(d, LAM_PAIR, BETA_PAIR, 300.0, [1.5, 0.5])
@@ -105,7 +106,7 @@ def test_shipped_diagrams_and_closed_forms() -> None:
     assert str(x8.reliability_diagram) == ("{series: [{parallel: [1, 5]}, {parallel: [2, 6]}, "
                                            "{parallel: [3, 7]}, {parallel: [4, 8]}]}")
     r = rng.uniform(0.2, 0.99, 8)
-    closed = np.prod([1.0 - (1.0 - r[i]) * (1.0 - r[i + 4]) for i in range(4)])   # §003
+    closed = np.prod([1.0 - (1.0 - r[i]) * (1.0 - r[i + 4]) for i in range(4)])   # the notes
     assert abs(Diagram(x8.reliability_diagram, 8).reliability(r) - closed) < 1e-13
     for name, n in (("quad_x4", 4), ("hexa_x6", 6)):
         af = load_airframe(name)
@@ -248,7 +249,7 @@ def test_optimal_weights_make_the_allocator_produce_the_plan() -> None:
 
 def test_qball_like_rates_optimum_loads_the_weaker_motor_of_each_pair() -> None:
     """X8 at hover with rates of order 1e-3 that differ inside each coaxial pair (1e-3 and
-    3e-3 /s, beta = 1, as §003's check), horizon 300 s: the plan puts more load on the *weaker*
+    3e-3 /s, beta = 1, as the notes' check), horizon 300 s: the plan puts more load on the *weaker*
     motor of every pair (the model, not the heuristic), and the heuristic, which loads the
     reliable motors, is worse than no weighting at all."""
     af = _qball_x8()
@@ -515,7 +516,7 @@ def test_closed_loop_qball_rates_optimum_beats_both() -> None:
 def test_weight_optimiser_gradients(monkeypatch) -> None:
     """The analytic gradients of stage 2 (objective and load-bound constraints) against
     central differences, at a point off the optimum."""
-    from ftcstack.health import reliability as rel
+    from ftcstack.health import reliability_opt as rel
     captured = []
     real = rel.minimize
 

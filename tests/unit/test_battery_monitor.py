@@ -1,7 +1,7 @@
 """Battery health monitor (ftcstack/health/battery.py) against a reference simulation.
 
-The reference pack is simulated here, independently of vehicles/battery.py, with the issue-5
-contract's equations and *true* parameters that differ from the nominal ones the monitor is
+The reference pack is simulated here, independently of vehicles/battery.py, with the
+Chen & Rincon-Mora equivalent-circuit equations and *true* parameters that differ from the nominal ones the monitor is
 given (capacity, R_int, R_d, C_d, a small OCV offset; an aged pack: SoH 0.8 with its resistance
 grown). The load is a multirotor's: constant electrical power per flight phase (the current
 rises as the pack sags), a takeoff spike, hover / cruise steps, slow variations and control
@@ -24,7 +24,7 @@ import pytest
 
 from ftcstack.health.battery import (FAULT_CELL_FAIL, FAULT_DEEP_DISCHARGE, FAULT_OVER_CURRENT,
                                      FAULT_SPIKES, BatteryModel, BatteryMonitor)
-from ftcstack.params import ParamStore
+from ftcstack.params import ParamRouter, ParamStore
 from ftcstack.topics import BatteryReading
 
 _CHART_SOC = np.arange(100, -1, -5) / 100.0
@@ -317,7 +317,7 @@ def test_endurance_prediction_within_5pct_from_a_quarter_of_the_flight() -> None
 
 
 def test_trajectory_fit_mode_reports_its_order_and_r2() -> None:
-    """BAT_PRED_MODE 2: the §003 second-order WLS fit is used once it fits (R^2 >= 0.9)."""
+    """BAT_PRED_MODE 2: the second-order WLS fit of the battery prognosis (Theilliol, Zhang, Chamseddine et al.) is used once it fits (R^2 >= 0.9)."""
     fl = simulate(Truth(), seed=5, t_max=900.0)
     mon = monitor(BAT_PRED_MODE=2)
     run_monitor(mon, fl)
@@ -529,13 +529,15 @@ def test_capacity_loss_is_followed_after_the_gate_releases() -> None:
 
 def test_params_and_airframe() -> None:
     """from_airframe reads the airframe's battery block with the BAT1_* overrides; a changed
-    threshold is picked up at once."""
+    threshold reaches the monitor at once through the ParamRouter (the one parameter path)."""
     from ftcstack.config import load_airframe
 
     af = load_airframe("hexa_x6")
     store = ParamStore()
     assert store.set("BAT1_CAPACITY", 5000.0) is None
     mon = BatteryMonitor.from_airframe(af, store)
+    router = ParamRouter(store)
+    router.register("battery", mon)
     assert mon.model.capacity_ah == pytest.approx(5.0)
     assert mon.model.cells == af.battery.cells
     assert mon.model.ocv_coeffs == tuple(af.battery.ocv_coeffs)
@@ -548,6 +550,7 @@ def test_params_and_airframe() -> None:
     assert mon.last.warning == 1
     assert store.set("BAT1_V_EMPTY", 3.3) is None
     assert mon.model.cell_v_empty == pytest.approx(3.3)
+    router.close()
     with pytest.raises(ValueError, match="ocv_coeffs"):
         BatteryModel.from_airframe(type("Af", (), {"name": "old", "battery": object()})())
 

@@ -201,8 +201,10 @@ def test_rate_controller_shift_integral_is_bumpless() -> None:
 # --------------------------------------------------------------------------- commander
 
 
-def _flying_commander() -> Commander:
+def _flying_commander(**overrides: float) -> Commander:
     params = ParamStore()
+    for name, value in overrides.items():
+        assert params.set(name, value) is None
     c = Commander(params, 1.5 * G)
     c.update_estimate(0, _est([0.0, 0.0, 0.0]))
     c.armed = True
@@ -220,8 +222,7 @@ def test_commander_reacts_to_the_attainable_set(analyzers) -> None:
     assert c.nav_state == NavState.AUTO_LAND and c.degraded_landing
     assert "yaw control given up, landing" in c.events
 
-    c = _flying_commander()
-    c.params.set("CA_DEG_ACT", 0)
+    c = _flying_commander(CA_DEG_ACT=0)
     c.on_fault_state(1, None, x8.analyse(_lost(8, 1, 7)))
     assert c.nav_state == NavState.AUTO_MISSION and c.events == ["yaw control given up"]
 
