@@ -27,6 +27,7 @@ from ftcstack.commander.failsafe import LEVEL_NAMES, SEV_CRITICAL, SEV_WARNING, 
 from ftcstack.commander.land_detector import LandDetector
 from ftcstack.commander.navigator import Navigator
 from ftcstack.commander.state import EXTERNAL_MODES, CommanderState
+from ftcstack.commander.trajectory import MissionItem
 from ftcstack.params import ParamStage
 from ftcstack.topics import (AttitudeSetpoint, LandedState, NavState, StateEstimate,
                              TrajectorySetpoint, VehicleStatus)
@@ -141,7 +142,7 @@ class Commander(ParamStage):
     def return_to_launch(self) -> tuple[bool, str]:
         return self.navigator.return_to_launch()
 
-    def set_mission(self, items: list) -> None:
+    def set_mission(self, items: list[MissionItem]) -> None:
         self.navigator.set_mission(items)
 
     def start_mission(self, first: int = 0) -> tuple[bool, str]:

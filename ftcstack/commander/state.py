@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ftcstack.commander.trajectory import Orbit, Segment
 from ftcstack.topics import AttitudeSetpoint, LandedState, NavState, StateEstimate
 
 #: modes whose setpoints come from outside (an offboard computer or sticks)
@@ -35,9 +36,9 @@ class CommanderState:
     events: list = field(default_factory=list)
     #: attitude setpoint that bypasses the position controller (OFFBOARD attitude, STABILIZED)
     attitude_override: AttitudeSetpoint | None = None
-    #: the auto segment being flown (navigator.Segment), the orbit (navigator.Orbit)
-    segment: object | None = None
-    orbit: object | None = None
+    #: the auto segment being flown, the orbit
+    segment: Segment | None = None
+    orbit: Orbit | None = None
     hold_pos: np.ndarray | None = None
     yaw_sp: float = float("nan")
     #: descending at the landing speed profile (Land, the end of a Return or a mission)

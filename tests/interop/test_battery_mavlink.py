@@ -221,7 +221,7 @@ def test_battery_params_through_the_param_protocol() -> None:
     g.send(g.mav.param_request_read_encode(1, 1, b"BAT_LOW_THR", -1))
     back = [m for _, m, _ in g.tick() if m.get_type() == "PARAM_VALUE"]
     assert len(back) == 1 and back[0].param_value == pytest.approx(new)
-    assert g.ap.battery_monitor._param("BAT_LOW_THR") == pytest.approx(new)   # the monitor follows
+    assert g.ap.battery_monitor.derived_state()["_thr"][0] == pytest.approx(new)  # the monitor follows
     # an INT32 (PX4 bytewise) failsafe action, and a value out of its range refused
     as_float = struct.unpack("<f", struct.pack("<i", 3))[0]
     g.send(g.mav.param_set_encode(1, 1, b"COM_LOW_BAT_ACT", as_float, C.MAV_PARAM_TYPE_INT32))
