@@ -90,11 +90,6 @@ class MultirotorAutopilot:
         ("output", None, 10.0),
     )
 
-    #: roles of the stages that read parameters but are not ParamStages in this tree yet (they
-    #: read the store themselves); each is registered with the router by its role once it is
-    PARAM_ROLES_PENDING: tuple[str, ...] = (
-        "battery", "reliability", "commander", "fleet")
-
     def __init__(self, airframe: AirframeConfig, params: ParamStore | None = None,
                  keep_samples: bool = False) -> None:
         self.airframe = airframe
@@ -114,14 +109,18 @@ class MultirotorAutopilot:
     def _register_param_stages(self) -> None:
         """Register the stages that read parameters with the router, by role: each role of the
         seam whose class is a ParamStage (the stack's own estimator, attainable set,
-        reconfiguration and motor output are; a replacement may be). The stages named in
-        PARAM_ROLES_PENDING are registered here by their role, one line each, once they are
-        ParamStages."""
+        reconfiguration and motor output are; a replacement may be), the FDD's parts, the
+        commander's parts and the two health monitors. The fleet member is registered when
+        the vehicle joins a fleet (:meth:`attach_fleet`)."""
         for role, stage in self.stage_roles().items():
             if isinstance(stage, ParamStage):
                 self.param_router.register(role, stage)
         for role, stage in self.fdd.param_stages().items():
             self.param_router.register(role, stage)
+        for role, stage in self.commander.param_stages().items():
+            self.param_router.register(role, stage)
+        self.param_router.register("battery", self.battery_monitor)
+        self.param_router.register("reliability", self.reliability)
 
     def _build_tasks(self) -> list[Task]:
         runners = {
@@ -299,8 +298,14 @@ class MultirotorAutopilot:
             self.commander.battery_check(now_us, health)
 
     def attach_fleet(self, member) -> None:  # noqa: ANN001 - ftcstack.fleet.member.FleetMember
-        """Join a fleet: the member publishes this vehicle's state and feeds FLEET mode."""
+        """Join a fleet: the member publishes this vehicle's state and feeds FLEET mode; its
+        parameters (FLK_*) are routed to it from now on."""
+        if self.fleet is not None:
+            self.param_router.unregister("fleet")
         self.fleet = member
+        if member is not None:
+            member.configure(self.params)
+            self.param_router.register("fleet", member)
         self.commander.fleet_available = member is not None
 
     #: a member not yet able to enter FLEET (still climbing out) when an engage goal arrives

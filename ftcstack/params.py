@@ -506,6 +506,13 @@ class ParamRouter:
                 self._by_name.setdefault(name, []).append(stage)
         return stage
 
+    def unregister(self, role: str) -> None:
+        """Stop routing to the stage of ``role`` (a fleet member leaving the stack)."""
+        stage = self._stages.pop(role)
+        for readers in self._by_name.values():
+            if stage in readers:
+                readers.remove(stage)
+
     def _changed(self, name: str, value: float) -> None:
         for stage in self._by_name.get(name, ()):
             stage.configure(self.store)

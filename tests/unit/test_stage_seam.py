@@ -121,13 +121,4 @@ def test_param_stages_one_route_and_close() -> None:
         assert stage.derived_state() == fresh.param_stages()[role].derived_state(), role
     fresh.close()
     ap.close()
-    assert store.listener_count == n0 + _foreign_listeners(store, n0)
-
-
-def _foreign_listeners(store: ParamStore, n0: int) -> int:
-    """Listeners left by stages that still subscribe the store themselves (not ParamStages
-    in this tree: :attr:`MultirotorAutopilot.PARAM_ROLES_PENDING`), two stacks' worth."""
-    probe = ParamStore()
-    ap = MultirotorAutopilot(load_airframe("quad_x4"), probe)
-    ap.close()
-    return 2 * probe.listener_count
+    assert store.listener_count == n0
