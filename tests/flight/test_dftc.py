@@ -401,7 +401,7 @@ def test_no_abort_in_turbulence_and_a_gust_and_the_abort_logic_is_debounced() ->
     wind = WindConfig(steady_ned_m_s=(3.0, 0.0, 0.0), turbulence_std_m_s=1.5,
                       gust_start_s=22.0, gust_duration_s=2.0, gust_peak_ned_m_s=(0.0, 8.0, 0.0))
     sim = SitlVehicle(load_airframe("octo_x8_coax"), WorldConfig(seed=8, wind=wind))
-    ap, c = sim.autopilot, sim.autopilot.commander
+    c = sim.autopilot.commander
     _airborne(sim, 10.0)
     t_min, k_min = [], []
 

@@ -11,7 +11,6 @@ turned off by MAV_CMD_INJECT_FAILURE, found by the stack's own FDD).
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest

@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 
 from ftcstack.commander import MissionItem
 from ftcstack.config import load_airframe

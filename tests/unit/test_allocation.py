@@ -65,7 +65,6 @@ def _lp(c, a_eq, b_eq, lo, hi):
 
 def _min_norm_active_set(w, e, a, lo, hi, u0, tol=1e-12):
     """min 0.5 ||diag(w) u||^2 s.t. e u = a, lo <= u <= hi, from the feasible u0."""
-    n = u0.size
     u = u0.copy()
     w2 = w * w
     state = np.where(u <= lo + 1e-10, -1, np.where(u >= hi - 1e-10, 1, 0))
