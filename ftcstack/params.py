@@ -100,10 +100,6 @@ PARAMS: tuple[Param, ...] = (
     _p("GF_MAX_HOR_DIST", "REAL32", 0.0, 0.0, 10000.0, "m", "Largest distance from home (0 = no limit)"),
     _p("GF_MAX_VER_DIST", "REAL32", 0.0, 0.0, 10000.0, "m", "Largest height above home (0 = no limit)"),
     _p("SYS_FAILURE_EN", "INT32", 0, 0, 1, "", "Enable MAV_CMD_INJECT_FAILURE (SITL fault injection)"),
-    _p("SYS_AUTOSTART", "INT32", 0, 0, 9999999, "", "Airframe id (informational, PX4 compatibility)",
-       reboot_required=True),
-    _p("SIM_SPEEDUP", "REAL32", 1.0, 0.01, 1000.0, "", "Real-time mode: simulated seconds per wall second",
-       reboot_required=True),
     _p("CA_REL_MODE", "INT32", 0, 0, 2, "",
        "Reliability-aware mixer weights W_u: 0 unweighted, 1 heuristic (w_i = lambda_i / "
        "lambda_max), 2 optimal (maximise R_g at CA_REL_HORIZON)"),
@@ -369,7 +365,7 @@ def declared_names(stages: Iterable[Any]) -> tuple[str, ...]:
 #: what a vehicle built on one of the papers' plants reads (its MAVLink endpoint: failure
 #: injection, and the airframe id ground stations show); the papers' stacks take their settings
 #: from the plant table (configs/plants/NAME.yaml), not from parameters
-PLANT_VEHICLE_PARAMS: tuple[str, ...] = ("SYS_AUTOSTART", "SYS_FAILURE_EN")
+PLANT_VEHICLE_PARAMS: tuple[str, ...] = ("SYS_FAILURE_EN",)
 
 
 def plant_vehicle_table() -> tuple[Param, ...]:

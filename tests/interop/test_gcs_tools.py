@@ -185,8 +185,8 @@ def test_params_get_set_show_save_load_round_trip(ground_vehicle: VehicleProc, t
     r = v.tool("params", "set", "MIS_TAKEOFF_ALT", "9999")       # out of range: refused
     assert r.returncode == 1 and "out of range" in r.stderr, r.stdout + r.stderr
     assert v.tool("params", "get", "MIS_TAKEOFF_ALT").stdout.split()[1] == "7.25"
-    r = v.tool("params", "set", "SYS_AUTOSTART", "4001")          # INT32, bytewise on the wire
-    assert r.returncode == 0 and r.stdout.split() == ["SYS_AUTOSTART", "4001"], r.stdout + r.stderr
+    r = v.tool("params", "set", "FD_STUCK_N", "400")              # INT32, bytewise on the wire
+    assert r.returncode == 0 and r.stdout.split() == ["FD_STUCK_N", "400"], r.stdout + r.stderr
     r = v.tool("params", "get", "NO_SUCH_PARAM")
     assert r.returncode == 1 and "NO_SUCH_PARAM" in r.stderr
 
@@ -205,14 +205,14 @@ def test_params_get_set_show_save_load_round_trip(ground_vehicle: VehicleProc, t
     from ftcstack.params import PARAMS
     assert set(table) == {p.name for p in PARAMS}                # every parameter, once
     assert table["MIS_TAKEOFF_ALT"] == (7.25, M.MAV_PARAM_TYPE_REAL32)
-    assert table["SYS_AUTOSTART"] == (4001.0, M.MAV_PARAM_TYPE_INT32)
+    assert table["FD_STUCK_N"] == (400.0, M.MAV_PARAM_TYPE_INT32)
 
     assert v.tool("params", "set", "MIS_TAKEOFF_ALT", "3").returncode == 0
-    assert v.tool("params", "set", "SYS_AUTOSTART", "0").returncode == 0
+    assert v.tool("params", "set", "FD_STUCK_N", "5").returncode == 0
     r = v.tool("params", "load", str(saved))
     assert r.returncode == 0 and "2 changed" in r.stdout, r.stdout + r.stderr
     assert v.tool("params", "get", "MIS_TAKEOFF_ALT").stdout.split()[1] == "7.25"
-    assert v.tool("params", "get", "SYS_AUTOSTART").stdout.split()[1] == "4001"
+    assert v.tool("params", "get", "FD_STUCK_N").stdout.split()[1] == "400"
     bad = tmp_path / "bad.params"
     bad.write_text("MIS_TAKEOFF_ALT 9999\nMPC_XY_CRUISE 4\n")          # one refused, one fine
     r = v.tool("params", "load", str(bad))

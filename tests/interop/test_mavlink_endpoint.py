@@ -723,7 +723,7 @@ def _flagged_store(*names: str) -> ParamStore:
 def test_param_set_of_a_reboot_required_param_is_stored_echoed_and_warned() -> None:
     """PX4 semantics: the value is stored and echoed at once, a STATUSTEXT WARNING says it acts
     after a reboot; a parameter without the flag gets no such text."""
-    sim = SitlVehicle(load_airframe("quad_x4"), params=_flagged_store("SYS_AUTOSTART"))
+    sim = SitlVehicle(load_airframe("quad_x4"), params=_flagged_store("FD_STEP_WIN"))
     link = MemoryLink()
     sim.attach_mavlink([link], sysid=1)
     gcs = D.MAVLink(None, srcSystem=GCS_SYS, srcComponent=GCS_COMP)
@@ -736,17 +736,17 @@ def test_param_set_of_a_reboot_required_param_is_stored_echoed_and_warned() -> N
 
     sim.tick()
     link.take()
-    replies = set_and_reply(b"SYS_AUTOSTART", _int_as_float(4001), C.MAV_PARAM_TYPE_INT32)
+    replies = set_and_reply(b"FD_STEP_WIN", _int_as_float(20), C.MAV_PARAM_TYPE_INT32)
     echo = [m for m in replies if m.get_type() == "PARAM_VALUE"]
-    assert [(_pname(m), _float_as_int(m.param_value)) for m in echo] == [("SYS_AUTOSTART", 4001)]
-    assert sim.params["SYS_AUTOSTART"] == 4001
+    assert [(_pname(m), _float_as_int(m.param_value)) for m in echo] == [("FD_STEP_WIN", 20)]
+    assert sim.params["FD_STEP_WIN"] == 20
     texts = [(m.severity, m.text) for m in replies if m.get_type() == "STATUSTEXT"]
-    assert texts == [(C.MAV_SEVERITY_WARNING, "SYS_AUTOSTART: reboot required to take effect")]
+    assert texts == [(C.MAV_SEVERITY_WARNING, "FD_STEP_WIN: reboot required to take effect")]
     replies = set_and_reply(b"MPC_XY_CRUISE", 6.0, C.MAV_PARAM_TYPE_REAL32)
     assert not [m for m in replies if m.get_type() == "STATUSTEXT"]
     # refused (out of range): no reboot text, the old value echoed
-    replies = set_and_reply(b"SYS_AUTOSTART", _int_as_float(-5), C.MAV_PARAM_TYPE_INT32)
-    assert [_float_as_int(m.param_value) for m in replies if m.get_type() == "PARAM_VALUE"] == [4001]
+    replies = set_and_reply(b"FD_STEP_WIN", _int_as_float(-5), C.MAV_PARAM_TYPE_INT32)
+    assert [_float_as_int(m.param_value) for m in replies if m.get_type() == "PARAM_VALUE"] == [20]
     assert not any("reboot required" in m.text for m in replies if m.get_type() == "STATUSTEXT")
 
 

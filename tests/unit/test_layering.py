@@ -31,8 +31,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 
 #: switches of the checks main does not pass yet (the integrator flips them after the merge)
-ENFORCE_CYCLES = False
-ENFORCE_LIMITS = False
+ENFORCE_CYCLES = True
+ENFORCE_LIMITS = True
 
 FIRST_PARTY = ("ftcstack", "vehicles", "gcs_tools")
 WORLD_MAY_IMPORT = frozenset({"ftcstack.topics", "ftcstack.config"})

@@ -26,11 +26,12 @@ from typing import Any, Callable, Mapping, Protocol
 import numpy as np
 import pytest
 
+from ftcstack.fleet.member import LocalFleetHub
 from ftcstack.params import Param, ParamRouter, ParamStage, ParamStore
 
 #: the integrator flips it once every stage of the multirotor stack is a ParamStage and
 #: MultirotorAutopilot.param_stages() exists (the refactor branches)
-ENFORCE_PARAM_WALK = False
+ENFORCE_PARAM_WALK = True
 
 MULTIROTOR_KINDS = ("quad_x4", "hexa_x6", "octo_x8_coax")
 GCS_SYS, GCS_COMP = 245, 190
@@ -175,7 +176,8 @@ def _int_as_float(v: int) -> float:
 
 class MultirotorOverMavlink:
     """A SitlVehicle of one airframe with a MAVLink endpoint on a MemoryLink, driven by a
-    pymavlink ground station (245/190) using the project dialect."""
+    pymavlink ground station (245/190) using the project dialect, and a member of an in-process
+    fleet (so the fleet member's FLK_* parameters have their reader)."""
 
     def __init__(self, airframe: str) -> None:
         from ftcstack.config import load_airframe
@@ -186,6 +188,7 @@ class MultirotorOverMavlink:
         self._D, self._sitl, self._link_cls = D, SitlVehicle, MemoryLink
         self.airframe = load_airframe(airframe)
         self.sim = SitlVehicle(self.airframe)
+        self.sim.attach_fleet(LocalFleetHub().port(1))
         self.link = MemoryLink()
         self.ep = self.sim.attach_mavlink([self.link], sysid=1)
         self.mav = D.MAVLink(None, srcSystem=GCS_SYS, srcComponent=GCS_COMP)
@@ -243,6 +246,7 @@ class MultirotorOverMavlink:
             problem = store.set(name, value)
             assert problem is None, problem
         sim = self._sitl(self.airframe, params=store)
+        sim.attach_fleet(LocalFleetHub().port(1))
         sim.attach_mavlink([self._link_cls()], sysid=1)
         return {r: s.derived_state() for r, s in self._stages_of(sim).items()}
 

@@ -15,7 +15,7 @@ def test_docs_match_the_table() -> None:
     page = (ROOT / "docs" / "PARAMETERS.md").read_text()
     assert page == parameters_page(), "regenerate: python -m ftcstack.params > docs/PARAMETERS.md"
     assert markdown_table() in page
-    reboot_rows = [ln for ln in page.splitlines() if ln.startswith("| SYS_AUTOSTART |")]
+    reboot_rows = [ln for ln in page.splitlines() if ln.startswith("| FD_STEP_WIN |")]
     assert reboot_rows and all("| yes |" in ln for ln in reboot_rows)
 
 
@@ -39,8 +39,10 @@ def test_declared_names_and_the_plant_vehicle_table() -> None:
 
     assert declared_names([A, B()]) == ("FD_PFA", "FD_SET_T", "MIS_TAKEOFF_ALT")
     plant = table_for(PLANT_VEHICLE_PARAMS)
-    assert {p.name for p in plant} == {"SYS_AUTOSTART", "SYS_FAILURE_EN"}
+    assert {p.name for p in plant} == {"SYS_FAILURE_EN"}
     assert len(plant) < 5 < len(PARAMS)
+    retired = {"SYS_AUTOSTART", "SIM_SPEEDUP"}          # read by nothing: retired, never reused
+    assert not retired & {p.name for p in PARAMS}
 
 
 def test_table_is_well_formed() -> None:

@@ -15,7 +15,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 
 #: the integrator flips it once the refactor branches have rewritten their files
-ENFORCE_TEXT = False
+ENFORCE_TEXT = True
 
 #: (what, pattern); built from pieces so that this file does not match itself
 FORBIDDEN: tuple[tuple[str, re.Pattern[str]], ...] = (
