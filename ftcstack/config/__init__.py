@@ -9,7 +9,7 @@ what was expected, e.g.::
 
 The CLI turns a ConfigError into that one line on stderr and exit code 2. The generic loader
 (:class:`ConfigError`, :func:`spec`, :func:`load_dataclass`, :func:`read_yaml`) is
-:mod:`ftcstack.config_loader`; this module is the airframe schema and where files live.
+:mod:`ftcstack.config.loader`; this package is the airframe schema and where files live.
 
 Airframe files live in ``configs/vehicles/NAME.yaml`` (a copy of the shipped ones is bundled in
 the package so ``ftcstack demo`` works from an installed wheel).
@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from ftcstack.config_loader import ConfigError, load_dataclass, read_yaml, spec
+from ftcstack.config.loader import ConfigError, load_dataclass, read_yaml, spec
 
 
 # --------------------------------------------------------------------------- airframe schema
@@ -361,7 +361,7 @@ class AirframeConfig:
 
 #: airframes, scenarios and plant tables: package data (``ftcstack/configs``; the checkout's
 #: top-level ``configs`` is a link to it), so a non-editable install flies too
-PACKAGED_CONFIGS = Path(__file__).resolve().parent / "configs"
+PACKAGED_CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 
 def configs_dir() -> Path:
