@@ -32,7 +32,7 @@ import abc
 import math
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import ClassVar, Generic, TypeVar
+from typing import Callable, ClassVar, Generic, TypeVar
 
 import numpy as np
 
@@ -235,3 +235,25 @@ def paper_fault_kind(fault: ActuatorFault) -> tuple[str, float]:
         return "off", 0.0
     raise ValueError(f"actuator fault {kind.value!r} is not modelled on this plant "
                      "(effectiveness, stuck, off)")
+
+
+class FaultTableMixin:
+    """The Plant fault calls of a papers' plant that keeps its faults in ``self._faults``
+    (actuator index -> (kind, value)) and sets them with ``set_actuator_fault(i, kind, v)``."""
+
+    _faults: dict[int, tuple[str, float]]
+    set_actuator_fault: Callable[[int, str, float], None]
+
+    def clear_faults(self, index: int | None = None) -> None:
+        """Heal one actuator (or all)."""
+        if index is None:
+            self._faults.clear()
+        else:
+            self._faults.pop(index, None)
+
+    def inject_actuator_fault(self, fault: ActuatorFault) -> None:
+        """The :class:`Plant` interface: :meth:`set_actuator_fault`."""
+        self.set_actuator_fault(int(fault.index), *paper_fault_kind(fault))
+
+    def clear_actuator_fault(self, index: int | None = None) -> None:
+        self.clear_faults(index)

@@ -43,7 +43,7 @@ import numpy as np
 
 from ftcstack.config import PlantTable
 from ftcstack.topics import ActuatorKind, ActuatorSpec, PlantCommand, PlantSample
-from vehicles.base import ActuatorFault, Plant, paper_fault_kind
+from vehicles.base import FaultTableMixin, Plant
 
 #: aerodynamic derivatives the plant perturbs when ``exact=False``
 _PERTURBED = ("CL_alpha", "Cm_alpha", "Cm_alphadot", "Cm_q", "Cm_delta_e", "CL_delta_e")
@@ -71,7 +71,7 @@ def model_coefficients(p: dict) -> dict[str, float]:
             "theta0": math.radians(float(p["theta0_deg"]))}
 
 
-class LongitudinalPlant(Plant[PlantCommand, PlantSample, dict[str, float]]):
+class LongitudinalPlant(FaultTableMixin, Plant[PlantCommand, PlantSample, dict[str, float]]):
     """The §001 world: (gamma, theta, q) + two first-order surface actuators, faults on the
     surface outputs, the 1-cos gust and the sinusoidal input disturbance."""
 
@@ -120,20 +120,6 @@ class LongitudinalPlant(Plant[PlantCommand, PlantSample, dict[str, float]]):
         elif kind == "lock" and math.isnan(value):
             value = self._outputs(self.x)[index]
         self._faults[index] = (kind, float(value) if kind != "off" else 0.0)
-
-    def clear_faults(self, index: int | None = None) -> None:
-        """Heal one surface (or all)."""
-        if index is None:
-            self._faults.clear()
-        else:
-            self._faults.pop(index, None)
-
-    def inject_actuator_fault(self, fault: ActuatorFault) -> None:
-        """The :class:`vehicles.base.Plant` interface: :meth:`set_actuator_fault`."""
-        self.set_actuator_fault(int(fault.index), *paper_fault_kind(fault))
-
-    def clear_actuator_fault(self, index: int | None = None) -> None:
-        self.clear_faults(index)
 
     def start_gust(self, now_us: int) -> None:
         """Start the discrete 1-cos gust (eq. 33) at ``now_us``."""

@@ -41,7 +41,7 @@ import numpy as np
 
 from ftcstack.config import PlantTable
 from ftcstack.topics import ActuatorKind, ActuatorSpec, PlantCommand, PlantSample
-from vehicles.base import ActuatorFault, Plant, paper_fault_kind
+from vehicles.base import FaultTableMixin, Plant
 
 #: parameters the plant perturbs when ``exact=False``
 _PERTURBED = ("I1_kgm2", "I2_kgm2", "a1", "b1", "a2", "b2", "Mg_Nm", "B1psi_Nms", "B1phi_Nms",
@@ -53,7 +53,7 @@ def _sgn(w: float) -> float:
     return math.tanh(w / _SIGN_W_RADPS)
 
 
-class TrmsPlant(Plant[PlantCommand, PlantSample, dict[str, float]]):
+class TrmsPlant(FaultTableMixin, Plant[PlantCommand, PlantSample, dict[str, float]]):
     """The TRMS world: state x = [psi, psi', phi, phi', tau1, tau2, x_R] (rad, rad/s, model
     units), RK4 at ``plant_dt_s``, faults on the two drive voltages."""
 
@@ -102,20 +102,6 @@ class TrmsPlant(Plant[PlantCommand, PlantSample, dict[str, float]]):
         else:
             raise ValueError(f"unknown actuator fault kind {kind!r}")
         self._faults[index] = (kind, float(value))
-
-    def clear_faults(self, index: int | None = None) -> None:
-        """Repair one actuator (or all)."""
-        if index is None:
-            self._faults.clear()
-        else:
-            self._faults.pop(index, None)
-
-    def inject_actuator_fault(self, fault: ActuatorFault) -> None:
-        """The :class:`vehicles.base.Plant` interface: :meth:`set_actuator_fault`."""
-        self.set_actuator_fault(int(fault.index), *paper_fault_kind(fault))
-
-    def clear_actuator_fault(self, index: int | None = None) -> None:
-        self.clear_faults(index)
 
     def _apply_faults(self, v: np.ndarray) -> np.ndarray:
         u = np.clip(v, -self.p["u_max_V"], self.p["u_max_V"])

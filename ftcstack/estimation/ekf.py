@@ -295,13 +295,7 @@ class AttitudePositionEkf(PredictionMixin, AlignmentMixin, GpsFusionMixin, Aidin
         # alignment accumulators
         self.aligned = False
         self._align_start_us: int | None = None
-        self._align_n = 0
-        self._align_acc = [0.0, 0.0, 0.0]
-        self._align_gyr = [0.0, 0.0, 0.0]
-        self._align_mag = [0.0, 0.0, 0.0]
-        self._align_mag_n = 0
-        self._baro_sum = 0.0
-        self._baro_n = 0
+        self._clear_alignment_sums()
         self._baro_ref_m = math.nan
         self._baro_fail_since_us: int | None = None
         self.baro_resets = 0

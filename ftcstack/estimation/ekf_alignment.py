@@ -17,6 +17,17 @@ class AlignmentMixin:
     filter's own state (attributes set in its constructor and ``reset``)."""
 
     # ------------------------------------------------------------------ alignment
+    def _clear_alignment_sums(self) -> None:
+        """Restart the at-rest averages of the alignment (accelerometer, gyro, magnetometer,
+        barometer)."""
+        self._align_n = 0
+        self._align_acc = [0.0, 0.0, 0.0]
+        self._align_gyr = [0.0, 0.0, 0.0]
+        self._align_mag = [0.0, 0.0, 0.0]
+        self._align_mag_n = 0
+        self._baro_sum = 0.0
+        self._baro_n = 0
+
     def _align(self, imu: ImuSample, frame: SensorFrame) -> None:
         """Average accel, gyro, mag (and baro) at rest; finish after ``align_time_s``."""
         gx, gy, gz = imu.gyro_frd_rad_s.tolist()
@@ -33,13 +44,7 @@ class AlignmentMixin:
                    <= self.align_max_accel_dev_m_s2)
         if not at_rest or self._align_start_us is None:
             self._align_start_us = imu.timestamp_us
-            self._align_n = 0
-            self._align_acc = [0.0, 0.0, 0.0]
-            self._align_gyr = [0.0, 0.0, 0.0]
-            self._align_mag = [0.0, 0.0, 0.0]
-            self._align_mag_n = 0
-            self._baro_sum = 0.0
-            self._baro_n = 0
+            self._clear_alignment_sums()
             if not at_rest:
                 return
         acc = self._align_acc

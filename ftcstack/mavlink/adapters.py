@@ -38,23 +38,10 @@ import numpy as np
 from ftcstack.fleet.encoding import encode_goal
 from ftcstack.mavlink.vehicle_view import BatteryPack, FlightState, OrbitState
 from ftcstack.params import ParamStore
-from ftcstack.topics import (
-    ActuatorCommand,
-    AttitudeSetpoint,
-    BaroSample,
-    BatteryHealth,
-    BatteryReading,
-    EscTelemetry,
-    FaultReport,
-    GpsSample,
-    MagSample,
-    NavState,
-    ReliabilityReport,
-    SensorFrame,
-    StateEstimate,
-    TrajectorySetpoint,
-    VehicleStatus,
-)
+from ftcstack.topics import (ActuatorCommand, AttitudeSetpoint, BaroSample, BatteryHealth,
+                             BatteryReading, EscTelemetry, FaultReport, GpsSample, MagSample, NavState,
+                             ReliabilityReport, SensorFrame, StateEstimate, TrajectorySetpoint,
+                             VehicleStatus)
 
 #: the papers' rigs' place: PX4 SITL's default home (lat deg, lon deg, alt AMSL m)
 PLANT_HOME = (47.397742, 8.545594, 488.0)
