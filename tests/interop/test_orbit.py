@@ -11,7 +11,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as C
 
 from ftcstack.topics import NavState, px4_custom_mode
-from test_mavlink_endpoint import NAN, Gcs
+from support.gcs import NAN, Gcs
 
 
 def _orbit_cmd(g: Gcs, radius: float, speed: float, lat: float = NAN, lon: float = NAN,

@@ -12,7 +12,7 @@ from pathlib import Path
 import yaml
 from pymavlink import mavutil
 
-from conftest import free_udp_port
+from support.processes import free_udp_port
 
 CLI = [sys.executable, "-m", "ftcstack.apps.cli"]
 

@@ -11,7 +11,7 @@ import time
 import pytest
 
 from ftcstack.harness.plant_sitl import PLANT_VEHICLES, plant_vehicle_names
-from test_mavproxy import MavProxy
+from support.mavproxy import MavProxy
 
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.plugins.telemetry import Telemetry  # noqa: E402
