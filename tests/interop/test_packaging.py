@@ -90,13 +90,18 @@ def test_installed_ftcstack_lists_airframes_and_scenarios(installed: tuple[Path,
 
 
 @pytest.mark.slow
-def test_installed_ftcstack_flies_a_scenario(installed: tuple[Path, dict[str, str], Path]) -> None:
-    """The motor-off scenario in lockstep from the installed copy: it passes and writes its
-    report into the (empty) working folder."""
+def test_installed_ftcstack_demo_flies_from_an_empty_folder(installed: tuple[Path, dict[str, str], Path]) -> None:
+    """The main job from the installed copy, in an empty folder: ``ftcstack demo`` launches a
+    vehicle, flies it over MAVLink with motor 1 failing mid-flight, reports, and writes its log
+    and plot into the working folder."""
     venv, _, work = installed
-    proc = _run(installed, str(venv / "bin" / "ftcstack"), "scenario", "x8_motor1_off_hover_square",
-                "--seed", "1", "--no-plot", timeout=900)
+    proc = _run(installed, str(venv / "bin" / "ftcstack"), "demo", "--seed", "4", timeout=600)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    assert "scenario x8_motor1_off_hover_square (seed 1, octo_x8_coax): PASS" in proc.stdout
-    report = json.loads((work / "runs" / "scenario" / "x8_motor1_off_hover_square_s1" / "metrics.json").read_text())
-    assert report["passed"] and report["isolated_units"] == ["motor1"]
+    assert "flight completed" in proc.stdout and "fault isolated correctly: True" in proc.stdout
+    reports = sorted(work.rglob("demo_octo_x8_coax_s4.json"))
+    assert reports, sorted(str(p.relative_to(work)) for p in work.rglob("*"))[:40]
+    report = json.loads(reports[0].read_text())
+    assert report["completed"] and report["landed_and_disarmed"]
+    for key in ("log", "plot"):
+        path = work / report[key]          # relative paths are relative to the working folder
+        assert path.exists() and work.resolve() in path.resolve().parents, (key, path)
