@@ -242,9 +242,9 @@ def test_a_fleet_member_publishes_again_and_can_enter_fleet_after_a_reboot() -> 
 
 
 def test_reboots_do_not_grow_the_param_listeners() -> None:
-    """Each reboot closes the old stack before building the new one (``close()``, when the
-    autopilot has it, removes its parameter listeners), so three reboots leave the store with
-    the listeners of one stack."""
+    """Each reboot closes the old stack before building the new one (``close()`` removes its
+    router's listener from the store), so three reboots leave the store with the listeners of
+    one stack."""
     from ftcstack.autopilot import MultirotorAutopilot
     from ftcstack.mavlink.links import MemoryLink
     sim = SitlVehicle(load_airframe("quad_x4"), WorldConfig(seed=0), params=ParamStore())
@@ -252,17 +252,12 @@ def test_reboots_do_not_grow_the_param_listeners() -> None:
     sim.attach_mavlink([link], sysid=1)
     sim.tick()
     closed = []
-    real_close = getattr(MultirotorAutopilot, "close", None)
+    real_close = MultirotorAutopilot.close
     ap = sim.autopilot
-    ap.close = lambda: (closed.append(ap), real_close(ap) if real_close else None)
+    ap.close = lambda: (closed.append(ap), real_close(ap))
     base = sim.params.listener_count
     _reboot_over_mavlink(sim, link)
     assert closed == [ap]                                  # the old stack was closed
     counts = [sim.params.listener_count] + [_reboot_over_mavlink(sim, link) for _ in range(2)]
-    if real_close is None:
-        # the autopilot has no close() yet: its stages' listeners stay behind, a constant
-        # number per reboot (nothing else accumulates)
-        leak = counts[0] - base
-        assert counts == [base + leak, base + 2 * leak, base + 3 * leak]
-        pytest.xfail(f"MultirotorAutopilot.close() missing: {leak} listener(s) leak per reboot")
     assert counts == [base] * 3
+    assert sim.autopilot.param_router.stages()            # the new stack is routed
