@@ -104,6 +104,14 @@ class PlantAutopilot:
         out, self.events = self.events, []
         return out
 
+    def param_stages(self) -> dict:
+        """The stages that read parameters: none (the paper's stack is built from its plant
+        table; the vehicle's only parameters are its endpoint's)."""
+        return {}
+
+    def close(self) -> None:
+        """Nothing subscribes to the store (see :meth:`param_stages`)."""
+
     def attitude(self) -> tuple[float, float, float]:
         return self.spec.attitude(self.status, self.sample)
 

@@ -261,10 +261,52 @@ def _report(failures: list[str], counts: dict[str, int]) -> None:
     assert not failures, f"{len(failures)} failures:\n" + "\n".join(failures)
 
 
+class PlantOverMavlink(MultirotorOverMavlink):
+    """A vehicle built on one of the papers' plants, its endpoint on a MemoryLink."""
+
+    def __init__(self, plant: str) -> None:
+        import ftcstack.papers.runners  # noqa: F401 - registers the plant vehicles
+        from ftcstack.harness.plant_sitl import PLANT_VEHICLES, PlantSitlVehicle
+        from ftcstack.mavlink.dialect import ftcstack_v20 as D
+        from ftcstack.mavlink.links import MemoryLink
+        self.name = plant
+        self.spec = PLANT_VEHICLES[plant]
+        self._D, self._plant_cls, self._link_cls = D, PlantSitlVehicle, MemoryLink
+        self.sim = PlantSitlVehicle(self.spec)
+        self.link = MemoryLink()
+        self.ep = self.sim.attach_mavlink([self.link], sysid=1)
+        self.mav = D.MAVLink(None, srcSystem=GCS_SYS, srcComponent=GCS_COMP)
+        self.sim.tick()
+        self.link.take()
+
+    def fresh(self, values: dict[str, float]) -> dict[str, dict]:
+        store = ParamStore(self.table())
+        for name, value in values.items():
+            problem = store.set(name, value)
+            assert problem is None, problem
+        sim = self._plant_cls(self.spec, params=store)
+        sim.attach_mavlink([self._link_cls()], sysid=1)
+        return {r: s.derived_state() for r, s in self._stages_of(sim).items()}
+
+
+def _plant_names() -> list[str]:
+    import ftcstack.papers.runners  # noqa: F401 - registers the plant vehicles
+    from ftcstack.harness.plant_sitl import plant_vehicle_names
+    return plant_vehicle_names()
+
+
+@pytest.mark.parametrize("plant", _plant_names())
+def test_walk_each_plant_vehicles_table_over_mavlink(plant: str) -> None:
+    failures, counts = walk(PlantOverMavlink(plant))
+    _report(failures, counts)
+    assert counts["checked"] == counts["params"] > 0
+
+
 @pytest.mark.parametrize("airframe", MULTIROTOR_KINDS)
 def test_walk_the_multirotor_table_over_mavlink(airframe: str) -> None:
     failures, counts = walk(MultirotorOverMavlink(airframe))
     _report(failures, counts)
+    assert counts["checked"] == counts["params"] > 100
 
 
 def test_plant_vehicles_expose_only_their_table() -> None:
