@@ -379,8 +379,11 @@ def test_flood_raises_nothing_and_the_loop_keeps_its_rate(flooded) -> None:
     assert hz == pytest.approx(DEFAULT_STREAMS_HZ[C.MAVLINK_MSG_ID_ATTITUDE], rel=0.10)
     hb = [m for m in flooded["received"] if m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1]
     assert len(hb) >= int(ticks * v.sim.tick_us / 1e6)
-    # and a tick (plant + stack + endpoint with FLOOD_PER_TICK frames) fits in the 4 ms period
-    assert np.median(flooded["wall_ns"]) < v.sim.tick_us * 1000
+    # the wall time of a flooded tick (plant + stack + endpoint with FLOOD_PER_TICK frames) is a
+    # figure, printed, not asserted: the machines are shared (the bench's MAVLink section
+    # measures the endpoint's cost)
+    print(f"flooded tick: median {np.median(flooded['wall_ns']) / 1e3:.0f} us wall "
+          f"(period {v.sim.tick_us} us)")
 
 
 def test_flood_leaves_the_hover_alone(flooded) -> None:
