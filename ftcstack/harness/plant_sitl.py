@@ -24,6 +24,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ftcstack.frames import wrap_pi
 from ftcstack.config import load_plant_table
 from ftcstack.harness.failure_injection import ACTUATOR_FAILURES
 from ftcstack.harness.flightlog import FlightLog
@@ -229,19 +230,15 @@ class PlantSitlVehicle(SitlVehicle):
 
 
 # ---------------------------------------------------------------------- the papers' plants
-def _wrap(a: float) -> float:
-    return math.remainder(a, math.tau)
-
-
 def _uuv_attitude(status: dict, sample: Any) -> tuple[float, float, float]:
-    return 0.0, 0.0, _wrap(float(status.get("psi_hat_rad", math.nan)))
+    return 0.0, 0.0, wrap_pi(float(status.get("psi_hat_rad", math.nan)))
 
 
 def _uuv_reference(stack: Any, roll: float, pitch: float, yaw: float) -> str:
     if not math.isfinite(yaw):
         return "the UUV takes a heading (yaw)"
     psi = float(stack.status().get("psi_hat_rad", 0.0))
-    stack.set_reference(psi_ref_rad=psi + _wrap(yaw - psi))   # the short way round
+    stack.set_reference(psi_ref_rad=psi + wrap_pi(yaw - psi))   # the short way round
     return ""
 
 
@@ -255,7 +252,7 @@ register(PlantVehicleSpec(
 
 def _rlv_attitude(status: dict, sample: Any) -> tuple[float, float, float]:
     return (float(status.get("phi_rad", math.nan)), float(status.get("theta_rad", math.nan)),
-            _wrap(float(status.get("psi_rad", math.nan))))
+            wrap_pi(float(status.get("psi_rad", math.nan))))
 
 
 def _rlv_reference(stack: Any, roll: float, pitch: float, yaw: float) -> str:

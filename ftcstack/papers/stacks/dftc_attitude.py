@@ -54,6 +54,7 @@ import numpy as np
 
 from ftcstack.config import PlantTable, load_plant_table
 from ftcstack.allocation.torque_lp import AttainableTorque
+from ftcstack.frames import wrap_pi
 from ftcstack.fdd.saturation import EffectiveDepth, bang_bang_time_s, cutback_gain
 from ftcstack.topics import PlantCommand, PlantSample
 
@@ -61,10 +62,6 @@ POLICIES = ("direction", "preferred", "min_time")
 MODES = {"track": 0.0, "cutback": 1.0, "abort": 2.0}
 A_MAX = 10.0
 T_MIN_DIV = 5            # T_min every 5 ticks (10 Hz at 50 Hz)
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def euler_rate_matrix_inv(gamma: np.ndarray) -> np.ndarray:
@@ -291,8 +288,8 @@ class DFTCAttitudeStack:
         lo, hi = self._bounds()
 
         e = self.gamma_c - gamma
-        e[0] = _wrap(float(e[0]))
-        e[2] = _wrap(float(e[2]))
+        e[0] = wrap_pi(float(e[0]))
+        e[2] = wrap_pi(float(e[2]))
         k = self.k_eff if self.ftc else 1.0
         self.xi += (k * k * self.k_i_outer * dt) * e
         omega_c = euler_rate_matrix_inv(gamma) @ (self.gamma_c_dot + k * self.k_outer * e + self.xi)
