@@ -47,7 +47,7 @@ from ftcstack.params import ParamRouter, ParamStage, ParamStore
 from ftcstack.stages import build_stage, check_overrides
 from ftcstack.topics import (ActuatorCommand, ActuatorSetpoint, AllocatorStatus, AttainableSet,
                              AttitudeSetpoint, AttitudeTracking, BatteryHealth, FaultReport,
-                             LandedState, NavState, RateSetpoint, ReconfigurationCommand,
+                             RateSetpoint, ReconfigurationCommand,
                              ReliabilityReport, SensorFrame, StateEstimate, TaskTiming,
                              TrajectorySetpoint, VehicleStatus, VirtualCommand)
 
@@ -203,8 +203,6 @@ class MultirotorAutopilot:
         self.battery_health: BatteryHealth | None = None
         self.reliability_report: ReliabilityReport | None = None
         self.fleet_guidance = None
-        self._fleet_engage_seen = 0
-        self._fleet_engage_until_us = -1
 
     # ------------------------------------------------------------------ parameters
     def stage_roles(self) -> dict[str, object]:
@@ -308,40 +306,20 @@ class MultirotorAutopilot:
             self.param_router.register("fleet", member)
         self.commander.fleet_available = member is not None
 
-    #: a member not yet able to enter FLEET (still climbing out) when an engage goal arrives
-    #: enters it when it can, within this window, s
-    FLEET_ENGAGE_WINDOW_S = 15.0
-    #: modes a fleet goal's engage flag switches a flying member out of (into FLEET)
-    _ENGAGE_FROM = frozenset({NavState.AUTO_LOITER, NavState.AUTO_MISSION, NavState.POSCTL,
-                              NavState.OFFBOARD, NavState.ORBIT})
-
     def _run_fleet(self, now_us: int) -> None:
         """Fleet task: own state out, the law on the others' states, guidance to the commander."""
         member = self.fleet
         if member is None:
             return
         rr, bh = self.reliability_report, self.battery_health
-        g = member.step(now_us, self.estimate, self.status, self.fault_report, self.estimator,
+        g = member.step(now_us, self.estimate, self.status, self.fault_report,
+                        self.estimator.local_frame,
                         r_g=rr.system_reliability if rr is not None else float("nan"),
                         rmt_s=bh.remaining_s if bh is not None else float("nan"),
                         eph_m=self.last_gps.eph_m if self.last_gps is not None else float("nan"))
         self.fleet_guidance = g
-        if g is None:
-            return
-        self.commander.fleet_setpoint(g)
-        if g.engage_seq != self._fleet_engage_seen:       # a new goal with the engage flag
-            self._fleet_engage_seen = g.engage_seq
-            self._fleet_engage_until_us = now_us + int(self.FLEET_ENGAGE_WINDOW_S * 1e6)
-        if now_us <= self._fleet_engage_until_us:
-            c = self.commander
-            if c.nav_state == NavState.FLEET:
-                self._fleet_engage_until_us = -1
-            elif c.nav_state in self._ENGAGE_FROM and c.armed \
-                    and c.landed_state == LandedState.IN_AIR:
-                self._fleet_engage_until_us = -1
-                ok, why = c.set_mode(NavState.FLEET)
-                if not ok:
-                    c.events.append(why)
+        if g is not None:
+            self.commander.on_fleet_guidance(now_us, g)
 
     def _run_commander(self, now_us: int) -> None:
         est = self.estimate

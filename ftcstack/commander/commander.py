@@ -103,6 +103,8 @@ class Commander(ParamStage):
         #: FLEET mode (ftcstack.fleet.member): the autopilot says whether a fleet link is
         #: attached and feeds the law's guidance every fleet tick
         self.fleet_available = False
+        self._fleet_engage_seen = 0
+        self._fleet_engage_until_us = -1
         self.prearm_reason = "estimator not ready"
         #: reconfiguration state seen by :meth:`on_fault_state`
         self.attainable_mode = "full"
@@ -171,6 +173,31 @@ class Commander(ParamStage):
     def fleet_setpoint(self, guidance) -> None:  # noqa: ANN001 - topics.FleetGuidance
         """The fleet member's guidance (the autopilot's fleet task)."""
         self.navigator.fleet_guidance = guidance
+
+    #: a member not yet able to enter FLEET (still climbing out) when an engage goal arrives
+    #: enters it when it can, within this window, s
+    FLEET_ENGAGE_WINDOW_S = 15.0
+    #: modes a fleet goal's engage flag switches a flying member out of (into FLEET)
+    _ENGAGE_FROM = frozenset({NavState.AUTO_LOITER, NavState.AUTO_MISSION, NavState.POSCTL,
+                              NavState.OFFBOARD, NavState.ORBIT})
+
+    def on_fleet_guidance(self, now_us: int, guidance) -> None:  # noqa: ANN001 - FleetGuidance
+        """The fleet task's guidance: it feeds FLEET mode, and a new goal with the engage flag
+        switches a flying member into FLEET (now, or when it can within the engage window)."""
+        self.fleet_setpoint(guidance)
+        if guidance.engage_seq != self._fleet_engage_seen:      # a new goal with the engage flag
+            self._fleet_engage_seen = guidance.engage_seq
+            self._fleet_engage_until_us = now_us + int(self.FLEET_ENGAGE_WINDOW_S * 1e6)
+        if now_us > self._fleet_engage_until_us:
+            return
+        if self.nav_state == NavState.FLEET:
+            self._fleet_engage_until_us = -1
+        elif self.nav_state in self._ENGAGE_FROM and self.armed \
+                and self.landed_state == LandedState.IN_AIR:
+            self._fleet_engage_until_us = -1
+            ok, why = self.set_mode(NavState.FLEET)
+            if not ok:
+                self.events.append(why)
 
     def offboard_setpoint(self, now_us: int, trajectory: TrajectorySetpoint | None = None,
                           attitude: AttitudeSetpoint | None = None) -> None:

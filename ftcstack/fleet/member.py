@@ -37,7 +37,7 @@ from typing import ClassVar, Protocol
 
 import numpy as np
 
-from ftcstack.estimation.geo import MapProjection
+from ftcstack.estimation.geo import LocalFrame, MapProjection
 from ftcstack.fleet.encoding import GOAL_ALTITUDE, GOAL_RENDEZVOUS, GOAL_VELOCITY, FleetGoalMessage
 from ftcstack.fleet.flocking import (FLOCKING_PARAMS, FleetGoal, FlockingParams, _stack,
                                      effective_radius, flock_accel_all, r0_for_span)
@@ -162,12 +162,12 @@ class FleetMember(ParamStage):
         return self.flock.r0_m
 
     # ------------------------------------------------------------------ frames
-    def fleet_offset(self, ekf: object) -> np.ndarray | None:
-        """Fleet-frame position of the vehicle's local NED origin (the EKF origin), or None
-        before the EKF has one."""
-        if not getattr(ekf, "origin_set", False):
+    def fleet_offset(self, origin: LocalFrame | None) -> np.ndarray | None:
+        """Fleet-frame position of the vehicle's local NED origin (the EKF origin's
+        :class:`~ftcstack.estimation.geo.LocalFrame`), or None before the EKF has one."""
+        if origin is None:
             return None
-        key = (ekf.origin_lat_deg, ekf.origin_lon_deg, ekf.origin_alt_amsl_m)
+        key = (origin.lat0_deg, origin.lon0_deg, origin.alt0_amsl_m)
         if key != self._offset_key:
             n, e = self.proj.project(key[0], key[1])
             self._offset = np.array([n, e, self.origin[2] - key[2]])
@@ -208,11 +208,11 @@ class FleetMember(ParamStage):
         return round(self.settings.nav_sigma * math.sqrt(2.0) * eph_m, 1)
 
     def step(self, now_us: int, est: StateEstimate | None, status: VehicleStatus,
-             report: FaultReport | None, ekf: object, r_g: float = float("nan"),
+             report: FaultReport | None, origin: LocalFrame | None, r_g: float = float("nan"),
              rmt_s: float = float("nan"), eph_m: float = float("nan")) -> FleetGuidance | None:
         """Publish (rate-limited) and run the law; None while there is no own estimate.
         ``eph_m``: the GNSS receiver's horizontal accuracy (1-sigma), for the navigation margin."""
-        offset = self.fleet_offset(ekf)
+        offset = self.fleet_offset(origin)
         if est is None or offset is None or not est.valid:
             self.guidance = None
             return None
