@@ -167,10 +167,14 @@ def test_out_of_order_and_stale_samples_are_dropped(links) -> None:
     # the sender's clock steps back 2 s for good (it fell behind real time): a few samples are
     # dropped as late, then its samples are accepted again
     before = rx.counters["dropped_stale"]
+    received0 = rx.counters["received"]
     for k in range(20):
         clock["now"] += 50_000
         tx.publish(_state(2, 8 + k, t_us=3_800_000 + 50_000 * (k + 1) - 2_000_000))
-    _wait(lambda: rx.counters["received"] == 25)
+        # each sample is received before the receiver's clock moves on (a loaded machine's
+        # late callback would otherwise see it later than the step it was sent in)
+        _wait(lambda: rx.counters["received"] == received0 + k + 1)
+    assert rx.counters["received"] == 25
     dropped = rx.counters["dropped_stale"] - before
     assert 1 <= dropped <= 12, dropped
     assert rx.members(clock["now"])[2].seq == 27
