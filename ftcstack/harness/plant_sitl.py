@@ -169,10 +169,6 @@ class PlantSitlVehicle(SitlVehicle):
         from ftcstack.mavlink.plant_endpoint import PlantMavlinkEndpoint
         return PlantMavlinkEndpoint(self, links, sysid=sysid, params_path=params_path)
 
-    def _rebind_endpoint(self) -> None:
-        """The plant endpoint talks to the vehicle itself (its properties follow the new
-        autopilot)."""
-
     def _log_row(self) -> None:
         ap = self.autopilot
         tr = self.plant.truth()

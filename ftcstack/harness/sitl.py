@@ -237,23 +237,17 @@ class SitlVehicle:
         return self.autopilot.drain_events()
 
     def reboot_stack(self) -> None:
-        """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: the old stack is closed (``close()``, when it has
-        one, removes its parameter listeners from the store), a fresh one is built on the same
-        params and the fleet member, if any, re-attached to it (it publishes again and FLEET is
-        available); the world goes on."""
-        close = getattr(self.autopilot, "close", None)
-        if callable(close):
-            close()
+        """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: the old stack is closed (``close()`` removes its
+        parameter listeners from the store), a fresh one is built on the same params and the
+        fleet member, if any, re-attached to it (it publishes again and FLEET is available);
+        the world goes on. The endpoint's view reads ``autopilot`` afresh on every call."""
+        self.autopilot.close()
         self.autopilot = self._new_autopilot()
         if self.fleet_member is not None:
             self.autopilot.attach_fleet(self.fleet_member)
         if self.endpoint is not None:
-            self._rebind_endpoint()
             self.endpoint.reboot_requested = False
             self.endpoint.statustext("Rebooted")
-
-    def _rebind_endpoint(self) -> None:
-        self.endpoint.ap = self.autopilot           # what the multirotor endpoint commands
 
     # ------------------------------------------------------------------ fault injection
     def inject(self, spec: FaultSpec) -> None:
